@@ -1,0 +1,100 @@
+"""Input checks shared by every PFPN policy: each error names the problem and the fix."""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+from gymnasium import spaces
+
+__all__ = ["check_box_space", "check_particle_kwargs", "check_unknown_kwargs"]
+
+
+def check_box_space(
+    action_space: spaces.Space, action_range: tuple[float | Sequence[float], float | Sequence[float]] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Check that PFPN can act in ``action_space`` and return the range to place particles on.
+
+    :param action_space: the environment's action space; must be a 1-D ``spaces.Box``
+    :param action_range: ``(low, high)`` (scalars or arrays of shape ``(m,)``) overriding the
+        Box bounds, required when they are infinite or degenerate
+    :return: ``low`` and ``high``, float64 arrays of shape ``(m,)``
+    """
+    if not isinstance(action_space, spaces.Box):
+        raise TypeError(
+            f"PFPN policies need a continuous spaces.Box action space, got {action_space!r}. "
+            "For Discrete/MultiDiscrete actions use SB3's own MlpPolicy."
+        )
+    if len(action_space.shape) != 1:
+        raise ValueError(
+            f"PFPN policies need a 1-D Box action space, got shape {action_space.shape}. "
+            "Reshape it into a 1-D Box with a gymnasium ActionWrapper first."
+        )
+    m = action_space.shape[0]
+    if action_range is not None:
+        try:
+            low = np.broadcast_to(np.asarray(action_range[0], dtype=np.float64), (m,)).copy()
+            high = np.broadcast_to(np.asarray(action_range[1], dtype=np.float64), (m,)).copy()
+        except (TypeError, ValueError, IndexError) as err:
+            raise ValueError(
+                f"action_range must be (low, high) with scalars or arrays of shape ({m},), got {action_range!r}"
+            ) from err
+        source = "action_range"
+    else:
+        low = np.asarray(action_space.low, dtype=np.float64)
+        high = np.asarray(action_space.high, dtype=np.float64)
+        source = "the action space bounds"
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+        raise ValueError(
+            f"PFPN places its particles over the action range, but {source} are not finite "
+            f"(low={low}, high={high}). Pass policy_kwargs=dict(action_range=(low, high)) with finite values."
+        )
+    if np.any(high <= low):
+        bad = np.nonzero(high <= low)[0].tolist()
+        raise ValueError(
+            f"{source} are empty or degenerate in dimension(s) {bad} (low={low}, high={high}). "
+            "Pass policy_kwargs=dict(action_range=(low, high)) with low < high in every dimension."
+        )
+    return low, high
+
+
+def check_particle_kwargs(n_particles: int, resample_interval: int, resample_threshold: float | None) -> None:
+    """Validate the particle knobs.
+
+    :param n_particles: particles per dimension, an int >= 2
+    :param resample_interval: acted states between resamplings, an int >= 1
+    :param resample_threshold: ``None`` or a float in ``(0, 1 / n_particles)``
+    """
+    if isinstance(n_particles, bool) or not isinstance(n_particles, (int, np.integer)) or n_particles < 2:
+        raise ValueError(f"n_particles must be an integer >= 2 (the reference uses 10 or 35), got {n_particles!r}")
+    if isinstance(resample_interval, bool) or not isinstance(resample_interval, (int, np.integer)) or resample_interval < 1:
+        raise ValueError(
+            f"resample_interval must be a positive integer number of acted states, got {resample_interval!r}; "
+            "to switch resampling off pass resample=False"
+        )
+    if resample_threshold is not None and not (0.0 < resample_threshold < 1.0 / n_particles):
+        raise ValueError(
+            f"resample_threshold must lie in (0, 1/n_particles) = (0, {1.0 / n_particles:.4g}), got "
+            f"{resample_threshold!r}; the default (None) is 0.05 / n_particles"
+        )
+
+
+def check_unknown_kwargs(kwargs: dict, known: Iterable[str], owner: str) -> None:
+    """Raise a ``TypeError`` listing unknown keyword arguments with close matches.
+
+    :param kwargs: the keyword arguments left over
+    :param known: the accepted names
+    :param owner: the class name for the message
+    """
+    if not kwargs:
+        return
+    known = sorted(known)
+    hints = []
+    for key in kwargs:
+        close = difflib.get_close_matches(key, known, n=1)
+        hints.append(f"{key!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+    raise TypeError(
+        f"{owner} got unknown policy_kwargs: {', '.join(hints)}. Accepted: {', '.join(known)}. "
+        "Gaussian-only options (log_std_init, full_std, use_expln, squash_output) do not apply to PFPN."
+    )

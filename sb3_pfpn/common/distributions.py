@@ -1,0 +1,80 @@
+"""SB3 adapter for the particle mixture (a thin layer, as contrib's maskable distributions)."""
+
+from __future__ import annotations
+
+from typing import TypeVar
+
+import torch as th
+from stable_baselines3.common.distributions import Distribution
+
+from sb3_pfpn.common.mixture import ParticleMixture
+
+__all__ = ["PFPNDistribution"]
+
+SelfPFPNDistribution = TypeVar("SelfPFPNDistribution", bound="PFPNDistribution")
+
+
+class PFPNDistribution(Distribution):
+    """SB3 ``Distribution`` over a :class:`ParticleMixture`.
+
+    The network part (particles and logits layer) lives in the policy's
+    :class:`~sb3_pfpn.common.particle_head.ParticleHead`; this object only wraps the
+    current mixture.
+
+    :param action_dim: number of action dimensions ``m``
+    :param squash: ``tanh``-squash every particle (off-policy actors)
+    """
+
+    distribution: ParticleMixture
+
+    def __init__(self, action_dim: int, squash: bool = False) -> None:
+        super().__init__()
+        self.action_dim = action_dim
+        self.squash = squash
+
+    def proba_distribution_net(self, *args, **kwargs) -> None:  # type: ignore[override]
+        """Not used: the policy builds a ``ParticleHead`` (it needs the action bounds)."""
+        raise NotImplementedError("PFPN policies build their ParticleHead themselves.")
+
+    def proba_distribution(
+        self: SelfPFPNDistribution, logits: th.Tensor, loc: th.Tensor, log_std: th.Tensor
+    ) -> SelfPFPNDistribution:
+        """Set the mixture.
+
+        :param logits: ``(B, m, n)``
+        :param loc: particle means ``(m, n)``
+        :param log_std: particle log-stds ``(m, n)``
+        :return: self
+        """
+        self.distribution = ParticleMixture(logits, loc, log_std.exp(), squash=self.squash)
+        return self
+
+    def log_prob(self, actions: th.Tensor) -> th.Tensor:
+        """Exact mixture log-density of raw actions ``(B, m)`` -> ``(B,)``."""
+        return self.distribution.log_prob(actions)
+
+    def entropy(self) -> th.Tensor:
+        """Weight entropy summed over dimensions ``(B,)`` (the reference's choice, spec §1)."""
+        return self.distribution.weight_entropy()
+
+    def sample(self) -> th.Tensor:
+        """A stochastic action ``(B, m)``."""
+        return self.distribution.sample()
+
+    def mode(self) -> th.Tensor:
+        """The highest-weight particle's mean ``(B, m)``."""
+        return self.distribution.mode
+
+    def actions_from_params(  # type: ignore[override]
+        self, logits: th.Tensor, loc: th.Tensor, log_std: th.Tensor, deterministic: bool = False
+    ) -> th.Tensor:
+        """Actions ``(B, m)`` from the mixture parameters."""
+        self.proba_distribution(logits, loc, log_std)
+        return self.get_actions(deterministic=deterministic)
+
+    def log_prob_from_params(  # type: ignore[override]
+        self, logits: th.Tensor, loc: th.Tensor, log_std: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """Sampled actions ``(B, m)`` and their log-densities ``(B,)``."""
+        actions = self.actions_from_params(logits, loc, log_std)
+        return actions, self.log_prob(actions)

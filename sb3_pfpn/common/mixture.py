@@ -1,0 +1,233 @@
+"""The particle mixture: a pure-torch distribution (no SB3 import).
+
+PFPN (Xu & Karamouzas, "Adaptive Discretization for Continuous Control using
+Particle Filtering Policy Network", arXiv 2003.06959) represents the policy over
+each action dimension ``i`` as a mixture over ``n`` state-independent Gaussian
+particles ``N(mu[i, k], sigma[i, k])`` with state-dependent weights
+``w[b, i, :] = softmax(logits[b, i, :])``. Dimensions are independent, so the
+event is the whole action vector and
+
+    log pi(a|s) = sum_i logsumexp_k( log w[b,i,k] + log N(a_i; mu[i,k], sigma[i,k]) ).
+
+With ``squash=True`` each particle is pushed through ``tanh`` before mixing. As
+``tanh`` is one bijection shared by all particles, the squashed mixture has the
+density of the unsquashed mixture at ``x = atanh(a)`` times the Jacobian term
+``1 / (1 - tanh(x)^2)`` per dimension.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch as th
+import torch.nn.functional as F
+from torch.distributions import Distribution, constraints
+
+__all__ = ["ParticleMixture", "log_normal_pdf", "tanh_log_det_jacobian"]
+
+_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+_LOG_2 = math.log(2.0)
+
+
+def log_normal_pdf(value: th.Tensor, loc: th.Tensor, scale: th.Tensor) -> th.Tensor:
+    """Log-density of ``N(loc, scale)`` at ``value``, broadcast elementwise.
+
+    Finite for any finite ``value``: no ``exp`` is taken, the square of the
+    standardised distance is formed directly (it overflows float32 only past ~1e19).
+
+    :param value: points, any shape broadcastable with ``loc``
+    :param loc: means
+    :param scale: standard deviations, > 0
+    :return: the log-densities, the broadcast shape
+    """
+    z = (value - loc) / scale
+    return -0.5 * z * z - th.log(scale) - _HALF_LOG_2PI
+
+
+def tanh_log_det_jacobian(x: th.Tensor) -> th.Tensor:
+    """``log(1 - tanh(x)^2)`` in the stable form ``2 (log 2 - x - softplus(-2x))``.
+
+    :param x: pre-tanh values, any shape
+    :return: the log-Jacobian of ``tanh`` at ``x``, same shape
+    """
+    return 2.0 * (_LOG_2 - x - F.softplus(-2.0 * x))
+
+
+class ParticleMixture(Distribution):
+    """Per-dimension mixture of Gaussian particles with state-dependent weights.
+
+    Shapes: ``logits`` is ``(*batch, m, n)`` for ``m`` action dimensions and ``n``
+    particles per dimension; ``loc`` and ``scale`` broadcast to it (the PFPN
+    particles are state-independent, so they are usually ``(m, n)``). The batch
+    shape is ``batch``, the event shape ``(m,)``.
+
+    :param logits: unnormalised log-weights, ``(*batch, m, n)``
+    :param loc: particle means (pre-tanh when squashed), broadcastable to ``logits``
+    :param scale: particle standard deviations, > 0, broadcastable to ``logits``
+    :param squash: apply ``tanh`` to every particle (support ``(-1, 1)^m``)
+    :param validate_args: torch's argument validation (off by default: it costs
+        time on the per-step action path)
+    """
+
+    arg_constraints = {  # noqa: RUF012  (torch declares these as class attributes)
+        "logits": constraints.independent(constraints.real, 2),
+        "loc": constraints.real,
+        "scale": constraints.positive,
+    }
+    has_rsample = False
+    #: Clamp used before ``atanh`` when scoring a squashed action given only post-tanh.
+    atanh_eps: float = 1e-6
+
+    def __init__(
+        self,
+        logits: th.Tensor,
+        loc: th.Tensor,
+        scale: th.Tensor,
+        squash: bool = False,
+        validate_args: bool | None = False,
+    ) -> None:
+        if logits.dim() < 2:
+            raise ValueError(f"logits must have shape (*batch, m, n), got {tuple(logits.shape)}")
+        self.logits = logits
+        self.loc = loc
+        self.scale = scale
+        self.squash = squash
+        self.n_particles = logits.shape[-1]
+        batch_shape = logits.shape[:-2]
+        event_shape = logits.shape[-2:-1]
+        super().__init__(batch_shape, event_shape, validate_args=validate_args)
+
+    @constraints.dependent_property(is_discrete=False, event_dim=1)
+    def support(self) -> constraints.Constraint:  # type: ignore[override]
+        """``(-1, 1)^m`` when squashed, else ``R^m``."""
+        if self.squash:
+            return constraints.independent(constraints.interval(-1.0, 1.0), 1)
+        return constraints.real_vector
+
+    # ----- weights -----------------------------------------------------------------
+    @property
+    def log_weights(self) -> th.Tensor:
+        """Normalised log-weights ``log w``, ``(*batch, m, n)``."""
+        return F.log_softmax(self.logits, dim=-1)
+
+    @property
+    def weights(self) -> th.Tensor:
+        """Weights ``w = softmax(logits)``, ``(*batch, m, n)``."""
+        return F.softmax(self.logits, dim=-1)
+
+    def weight_entropy(self) -> th.Tensor:
+        """Categorical entropy of the weights summed over dimensions, ``(*batch,)``.
+
+        This is the reference implementation's "entropy" of a PFPN policy; the
+        differential entropy of the mixture itself has no closed form.
+        """
+        log_w = self.log_weights
+        return -(log_w.exp() * log_w).sum(dim=(-2, -1))
+
+    # ----- densities ---------------------------------------------------------------
+    def log_prob_pre_tanh(self, x: th.Tensor) -> th.Tensor:
+        """Per-dimension log-density of the *unsquashed* mixture at ``x``.
+
+        :param x: points, ``(*batch, m)``
+        :return: ``logsumexp_k(log w + log N(x; mu_k, sigma_k))``, ``(*batch, m)``
+        """
+        component = log_normal_pdf(x.unsqueeze(-1), self.loc, self.scale)  # (*batch, m, n)
+        return th.logsumexp(self.log_weights + component, dim=-1)
+
+    def log_prob(self, value: th.Tensor) -> th.Tensor:
+        """Exact log-density of an action vector.
+
+        :param value: actions, ``(*batch, m)``; in ``(-1, 1)`` when squashed (they are
+            clamped to ``1 - atanh_eps`` before ``atanh``)
+        :return: log-densities, ``(*batch,)``
+        """
+        if self._validate_args:
+            self._validate_sample(value)
+        if not self.squash:
+            return self.log_prob_pre_tanh(value).sum(dim=-1)
+        x = th.atanh(value.clamp(-1.0 + self.atanh_eps, 1.0 - self.atanh_eps))
+        return self.log_prob_from_pre_tanh(x)
+
+    def log_prob_from_pre_tanh(self, x: th.Tensor) -> th.Tensor:
+        """Log-density of the squashed action ``tanh(x)``, given ``x`` (no ``atanh``).
+
+        :param x: pre-tanh values, ``(*batch, m)``
+        :return: ``log pi(tanh(x))``, ``(*batch,)``
+        """
+        return (self.log_prob_pre_tanh(x) - tanh_log_det_jacobian(x)).sum(dim=-1)
+
+    # ----- sampling ----------------------------------------------------------------
+    def _expanded(self, t: th.Tensor) -> th.Tensor:
+        return t.expand(self.logits.shape)
+
+    def sample_indices(self, sample_shape: th.Size = th.Size()) -> th.Tensor:
+        """Draw a particle index per dimension (Gumbel-max, an exact categorical draw).
+
+        :param sample_shape: leading sample shape
+        :return: indices, ``(*sample_shape, *batch, m)``
+        """
+        shape = th.Size(sample_shape) + self.logits.shape
+        with th.no_grad():
+            u = th.rand(shape, dtype=self.logits.dtype, device=self.logits.device)
+            gumbel = -th.log(-th.log(u.clamp_min(th.finfo(u.dtype).tiny)))
+            return (self.logits.detach() + gumbel).argmax(dim=-1)
+
+    def sample_pre_tanh(self, sample_shape: th.Size = th.Size()) -> th.Tensor:
+        """Draw the pre-tanh value: particle ``k ~ Cat(w)``, then ``mu_k + sigma_k * eps``.
+
+        :param sample_shape: leading sample shape
+        :return: samples, ``(*sample_shape, *batch, m)``
+        """
+        with th.no_grad():
+            idx = self.sample_indices(sample_shape).unsqueeze(-1)
+            shape = idx.shape[:-1] + self.logits.shape[-1:]
+            loc = self._expanded(self.loc).expand(shape).gather(-1, idx).squeeze(-1)
+            scale = self._expanded(self.scale).expand(shape).gather(-1, idx).squeeze(-1)
+            return loc + scale * th.randn_like(loc)
+
+    def sample(self, sample_shape: th.Size = th.Size()) -> th.Tensor:
+        """Draw actions, ``(*sample_shape, *batch, m)`` (``tanh``-ed when squashed)."""
+        x = self.sample_pre_tanh(sample_shape)
+        return th.tanh(x) if self.squash else x
+
+    # ----- summaries ---------------------------------------------------------------
+    def mode_indices(self) -> th.Tensor:
+        """Index of the highest-weight particle per dimension, ``(*batch, m)``."""
+        return self.logits.argmax(dim=-1)
+
+    @property
+    def mode(self) -> th.Tensor:
+        """Deterministic action: the mean of the highest-weight particle, ``(*batch, m)``.
+
+        Not the weighted mean (the reference's choice). ``tanh``-ed when squashed.
+        """
+        idx = self.mode_indices().unsqueeze(-1)
+        x = self._expanded(self.loc).gather(-1, idx).squeeze(-1)
+        return th.tanh(x) if self.squash else x
+
+    @property
+    def mean(self) -> th.Tensor:
+        """Mixture mean ``sum_k w_k mu_k``, ``(*batch, m)`` (unsquashed mixtures only)."""
+        if self.squash:
+            raise NotImplementedError("The mean of a tanh-squashed mixture has no closed form.")
+        return (self.weights * self.loc).sum(dim=-1)
+
+    @property
+    def variance(self) -> th.Tensor:
+        """Mixture variance per dimension, ``(*batch, m)`` (unsquashed mixtures only)."""
+        if self.squash:
+            raise NotImplementedError("The variance of a tanh-squashed mixture has no closed form.")
+        w = self.weights
+        second = (w * (self.scale**2 + self.loc**2)).sum(dim=-1)
+        return second - self.mean**2
+
+    def expand(self, batch_shape: th.Size, _instance: ParticleMixture | None = None) -> ParticleMixture:
+        """Expand the batch shape (torch's ``Distribution.expand`` contract)."""
+        shape = th.Size(batch_shape) + self.logits.shape[-2:]
+        return ParticleMixture(
+            self.logits.expand(shape),
+            self._expanded(self.loc).expand(shape),
+            self._expanded(self.scale).expand(shape),
+            squash=self.squash,
+            validate_args=False,
+        )

@@ -1,0 +1,215 @@
+"""PFPN actor-critic policies for SB3's on-policy algorithms (PPO, A2C).
+
+They extend :class:`stable_baselines3.common.policies.ActorCriticPolicy` through its
+hooks only: ``_build`` puts a :class:`ParticleHead` where the Gaussian ``action_net``
+would be, ``_get_action_dist_from_latent`` returns the particle mixture. ``forward``
+(SB3 calls it only while collecting) feeds the weight statistics and triggers the
+resampling at the first acting step after a gradient phase.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import CombinedExtractor, NatureCNN
+from stable_baselines3.common.type_aliases import Schedule
+from torch import nn
+
+from sb3_pfpn.common.checks import check_box_space, check_particle_kwargs, check_unknown_kwargs
+from sb3_pfpn.common.distributions import PFPNDistribution
+from sb3_pfpn.common.particle_head import ParticleHead, even_particles
+
+__all__ = ["PFPNActorCriticCnnPolicy", "PFPNActorCriticPolicy", "PFPNMultiInputActorCriticPolicy"]
+
+#: SB3 ActorCriticPolicy arguments a PFPN policy accepts and passes on.
+_SB3_KWARGS = (
+    "net_arch",
+    "activation_fn",
+    "ortho_init",
+    "use_sde",
+    "features_extractor_class",
+    "features_extractor_kwargs",
+    "share_features_extractor",
+    "normalize_images",
+    "optimizer_class",
+    "optimizer_kwargs",
+)
+#: PFPN's own arguments.
+PFPN_KWARGS = ("n_particles", "learn_std", "resample", "resample_interval", "resample_threshold", "action_range")
+
+
+class PFPNActorCriticPolicy(ActorCriticPolicy):
+    """Actor-critic policy whose actor is a Particle Filtering Policy Network.
+
+    Xu & Karamouzas, "Adaptive Discretization for Continuous Control using Particle
+    Filtering Policy Network" (arXiv 2003.06959); reference implementation:
+    https://github.com/xupei0610/PFPN. Each action dimension is a mixture of
+    ``n_particles`` state-independent Gaussians with state-dependent weights.
+
+    :param observation_space: observation space
+    :param action_space: action space, a finite 1-D ``spaces.Box``
+    :param lr_schedule: learning-rate schedule
+    :param n_particles: particles per action dimension (reference: 10 on Bullet tasks)
+    :param learn_std: train the particle log-stds (reference: yes)
+    :param resample: resample dead particles automatically
+    :param resample_interval: acted (rollout) states between two resamplings; 20,000 is
+        about 10 PPO rollouts of 2048 steps, the reference's 1600 optimizer steps
+    :param resample_threshold: running-max weight under which a particle is dead;
+        ``None`` gives ``0.05 / n_particles``
+    :param action_range: ``(low, high)`` to place the particles on instead of the Box
+        bounds (required when those are infinite)
+    :param kwargs: SB3 ``ActorCriticPolicy`` arguments (``net_arch``, ``activation_fn``,
+        ``ortho_init``, ``features_extractor_class``, ...); ``use_sde`` must be False
+    """
+
+    action_net: ParticleHead
+    action_dist: PFPNDistribution
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        lr_schedule: Schedule,
+        n_particles: int = 10,
+        learn_std: bool = True,
+        resample: bool = True,
+        resample_interval: int = 20_000,
+        resample_threshold: float | None = None,
+        action_range: tuple[Any, Any] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        unknown = {k: v for k, v in kwargs.items() if k not in _SB3_KWARGS}
+        check_unknown_kwargs(unknown, _SB3_KWARGS + PFPN_KWARGS, type(self).__name__)
+        if kwargs.get("use_sde", False):
+            raise ValueError(
+                "use_sde=True (gSDE) is a Gaussian-policy exploration scheme; PFPN explores through its "
+                "particle mixture. Set use_sde=False (the default) in the algorithm."
+            )
+        low, high = check_box_space(action_space, action_range)
+        check_particle_kwargs(n_particles, resample_interval, resample_threshold)
+        # Plain attributes may be set before nn.Module.__init__; _build (called by the
+        # parent constructor) needs them.
+        self.n_particles = int(n_particles)
+        self.learn_std = learn_std
+        self.resample = resample
+        self.resample_interval = int(resample_interval)
+        self.resample_threshold = resample_threshold
+        self.action_range = action_range
+        self._particle_low, self._particle_high = low, high
+        super().__init__(observation_space, action_space, lr_schedule, **kwargs)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        for key in ("log_std_init", "squash_output", "full_std", "use_expln"):
+            data.pop(key, None)
+        data.update(
+            n_particles=self.n_particles,
+            learn_std=self.learn_std,
+            resample=self.resample,
+            resample_interval=self.resample_interval,
+            resample_threshold=self.resample_threshold,
+            action_range=self.action_range,
+        )
+        return data
+
+    def make_particle_head(self, latent_dim: int) -> ParticleHead:
+        """Build the particle head, particles evenly spaced over the action range (spec §2).
+
+        :param latent_dim: size of the actor latent
+        :return: the head
+        """
+        loc, std = even_particles(self._particle_low, self._particle_high, self.n_particles)
+        return ParticleHead(
+            latent_dim,
+            loc,
+            std,
+            learn_std=self.learn_std,
+            resample=self.resample,
+            resample_interval=self.resample_interval,
+            resample_threshold=self.resample_threshold,
+        )
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        """Create the networks and the optimizer (SB3's ``_build`` with a particle head)."""
+        self._build_mlp_extractor()
+        self.action_dist = PFPNDistribution(int(np.prod(self.action_space.shape)))
+        self.action_net = self.make_particle_head(self.mlp_extractor.latent_dim_pi)
+        self.value_net = nn.Linear(self.mlp_extractor.latent_dim_vf, 1)
+        if self.ortho_init:
+            # SB3's gains; the logits layer gets 0.01 so the initial weights are near uniform.
+            module_gains: dict[nn.Module, float] = {
+                self.features_extractor: np.sqrt(2),
+                self.mlp_extractor: np.sqrt(2),
+                self.action_net: 0.01,
+                self.value_net: 1,
+            }
+            if not self.share_features_extractor:
+                del module_gains[self.features_extractor]
+                module_gains[self.pi_features_extractor] = np.sqrt(2)
+                module_gains[self.vf_features_extractor] = np.sqrt(2)
+            for module, gain in module_gains.items():
+                module.apply(partial(self.init_weights, gain=gain))
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
+
+    def _get_action_dist_from_latent(self, latent_pi: th.Tensor) -> PFPNDistribution:  # type: ignore[override]
+        """The particle mixture for the actor latent ``(B, latent_dim_pi)``."""
+        logits = self.action_net(latent_pi)
+        return self.action_dist.proba_distribution(logits, self.action_net.loc, self.action_net.log_std)
+
+    def forward(self, obs: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """SB3's forward; in evaluation mode (collection) it also feeds the weight statistics.
+
+        At the first acting step after a gradient phase a due resampling runs first, so a
+        rollout is always collected and scored by one and the same mixture.
+        """
+        if self.training:
+            return super().forward(obs, deterministic)
+        self.action_net.maybe_resample(self.optimizer)
+        with self.action_net.tracking():
+            return super().forward(obs, deterministic)
+
+    def set_training_mode(self, mode: bool) -> None:
+        """SB3's switch; entering a gradient phase arms the next collection-time resampling."""
+        if mode:
+            self.action_net.mark_gradient_phase()
+        super().set_training_mode(mode)
+
+    def resample_particles(self) -> int:
+        """Resample dead particles now (manual use, between gradient phases).
+
+        :return: number of particles rewritten
+        """
+        return self.action_net.resample_particles(self.optimizer)
+
+    def get_particles(self) -> tuple[th.Tensor, th.Tensor]:
+        """Particle means and stds, each ``(m, n)`` (detached copies)."""
+        return self.action_net.loc.detach().clone(), self.action_net.std.detach().clone()
+
+
+class PFPNActorCriticCnnPolicy(PFPNActorCriticPolicy):
+    """:class:`PFPNActorCriticPolicy` with SB3's ``NatureCNN`` features extractor (image observations).
+
+    :param args: as :class:`PFPNActorCriticPolicy`
+    :param features_extractor_class: features extractor, ``NatureCNN`` by default
+    :param kwargs: as :class:`PFPNActorCriticPolicy`
+    """
+
+    def __init__(self, *args: Any, features_extractor_class: type = NatureCNN, **kwargs: Any) -> None:
+        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+
+
+class PFPNMultiInputActorCriticPolicy(PFPNActorCriticPolicy):
+    """:class:`PFPNActorCriticPolicy` with SB3's ``CombinedExtractor`` (dict observations).
+
+    :param args: as :class:`PFPNActorCriticPolicy`
+    :param features_extractor_class: features extractor, ``CombinedExtractor`` by default
+    :param kwargs: as :class:`PFPNActorCriticPolicy`
+    """
+
+    def __init__(self, *args: Any, features_extractor_class: type = CombinedExtractor, **kwargs: Any) -> None:
+        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
