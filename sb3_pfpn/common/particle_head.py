@@ -246,9 +246,9 @@ class ParticleHead(nn.Module):
                 copies = dead_j[targets == t]
                 shift = float(np.log(copies.numel() + 1))
                 t_row, c_rows = i * n + t, i * n + copies
-                weight[c_rows] = weight[t_row]
+                weight[c_rows] = weight[t_row].clone()
                 bias[t_row] -= shift
-                bias[c_rows] = bias[t_row]
+                bias[c_rows] = bias[t_row].clone()
                 rows.extend([t_row, *c_rows.tolist()])
             entries.extend((i, int(j)) for j in dead_j)
         if optimizer is not None:

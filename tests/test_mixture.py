@@ -1,0 +1,134 @@
+"""The mixture's mathematics: normalisation, agreement with torch, sampling, mode, safety."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch as th
+from scipy import stats
+from torch.distributions import Categorical, Independent, MixtureSameFamily, Normal
+
+from sb3_pfpn.common.mixture import ParticleMixture, tanh_log_det_jacobian
+
+
+def random_params(batch: int, m: int, n: int, seed: int = 0) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+    g = th.Generator().manual_seed(seed)
+    logits = th.randn(batch, m, n, generator=g, dtype=th.float64) * 2
+    loc = th.randn(m, n, generator=g, dtype=th.float64)
+    scale = th.rand(m, n, generator=g, dtype=th.float64) * 0.5 + 0.1
+    return logits, loc, scale
+
+
+@pytest.mark.parametrize("squash", [False, True])
+def test_density_integrates_to_one(squash: bool) -> None:
+    logits, loc, scale = random_params(1, 1, 5)
+    dist = ParticleMixture(logits, loc, scale, squash=squash)
+    if squash:
+        # Integrate over (-1, 1) in the pre-tanh variable: a = tanh(x), da = (1 - tanh^2) dx.
+        x = th.linspace(-12, 12, 400_001, dtype=th.float64)
+        a = th.tanh(x)
+        integrand = dist.log_prob_from_pre_tanh(x.view(-1, 1)).exp() * tanh_log_det_jacobian(x).exp()
+        total = th.trapezoid(integrand, x)
+        # And directly on a fine grid of a inside (-1, 1), where the density is bounded here.
+        a_grid = th.linspace(-0.999, 0.999, 400_001, dtype=th.float64)
+        direct = th.trapezoid(dist.log_prob(a_grid.view(-1, 1)).exp(), a_grid)
+        assert abs(float(direct) - 1.0) < 2e-3
+        assert a.min() > -1 and a.max() < 1
+    else:
+        x = th.linspace(-15, 15, 400_001, dtype=th.float64)
+        total = th.trapezoid(dist.log_prob(x.view(-1, 1)).exp(), x)
+    assert abs(float(total) - 1.0) < 1e-6
+
+
+def test_matches_torch_mixture_same_family() -> None:
+    logits, loc, scale = random_params(16, 3, 7, seed=1)
+    ours = ParticleMixture(logits, loc, scale)
+    ref = Independent(MixtureSameFamily(Categorical(logits=logits), Normal(loc.expand_as(logits), scale.expand_as(logits))), 1)
+    values = th.randn(16, 3, dtype=th.float64) * 2
+    th.testing.assert_close(ours.log_prob(values), ref.log_prob(values), rtol=1e-10, atol=1e-10)
+    assert ours.batch_shape == ref.batch_shape and ours.event_shape == ref.event_shape
+    th.testing.assert_close(ours.mean, ref.mean)
+    th.testing.assert_close(ours.variance, ref.variance)
+
+
+def test_squashed_log_prob_is_change_of_variables() -> None:
+    logits, loc, scale = random_params(8, 2, 5, seed=2)
+    plain = ParticleMixture(logits, loc, scale)
+    squashed = ParticleMixture(logits, loc, scale, squash=True)
+    x = th.randn(8, 2, dtype=th.float64)
+    expected = plain.log_prob(x) - th.log(1 - th.tanh(x) ** 2).sum(-1)
+    th.testing.assert_close(squashed.log_prob_from_pre_tanh(x), expected)
+    th.testing.assert_close(squashed.log_prob(th.tanh(x)), expected, rtol=1e-6, atol=1e-6)
+
+
+def mixture_cdf(x: np.ndarray, w: np.ndarray, loc: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    return (w[None, :] * stats.norm.cdf((x[:, None] - loc[None, :]) / scale[None, :])).sum(-1)
+
+
+@pytest.mark.parametrize("squash", [False, True])
+def test_samples_follow_the_density(squash: bool) -> None:
+    """Chi-square goodness of fit of 200k samples against the mixture CDF (fixed seed)."""
+    logits, loc, scale = random_params(1, 1, 4, seed=3)
+    dist = ParticleMixture(logits.float(), loc.float(), scale.float(), squash=squash)
+    th.manual_seed(0)
+    samples = dist.sample(th.Size([200_000])).squeeze().double().numpy()
+    w = th.softmax(logits[0, 0], -1).numpy()
+    x = np.arctanh(np.clip(samples, -1 + 1e-12, 1 - 1e-12)) if squash else samples
+    edges = np.quantile(x, np.linspace(0, 1, 41))[1:-1]  # 40 bins of data-driven edges
+    cdf = mixture_cdf(edges, w, loc[0].numpy(), scale[0].numpy())
+    expected = np.diff(np.concatenate([[0.0], cdf, [1.0]])) * len(x)
+    observed = np.bincount(np.searchsorted(edges, x), minlength=40)
+    assert observed.sum() == expected.sum().round()
+    _, p_value = stats.chisquare(observed, expected)
+    assert p_value > 1e-3
+    if squash:
+        assert np.all(np.abs(samples) <= 1.0)
+
+
+def test_a_wrong_density_fails_the_fit() -> None:
+    """The goodness-of-fit check has power: samples from shifted particles are rejected."""
+    logits, loc, scale = random_params(1, 1, 4, seed=3)
+    th.manual_seed(0)
+    samples = ParticleMixture(logits, loc + 0.05, scale).sample(th.Size([200_000])).squeeze().numpy()
+    w = th.softmax(logits[0, 0], -1).numpy()
+    edges = np.quantile(samples, np.linspace(0, 1, 41))[1:-1]
+    cdf = mixture_cdf(edges, w, loc[0].numpy(), scale[0].numpy())
+    expected = np.diff(np.concatenate([[0.0], cdf, [1.0]])) * len(samples)
+    observed = np.bincount(np.searchsorted(edges, samples), minlength=40)
+    assert stats.chisquare(observed, expected)[1] < 1e-6
+
+
+@pytest.mark.parametrize("squash", [False, True])
+def test_mode_is_the_highest_weight_particle(squash: bool) -> None:
+    logits, loc, scale = random_params(32, 4, 6, seed=4)
+    dist = ParticleMixture(logits, loc, scale, squash=squash)
+    expected = th.empty(32, 4, dtype=th.float64)
+    for b in range(32):
+        for i in range(4):
+            expected[b, i] = loc[i, int(logits[b, i].argmax())]
+    th.testing.assert_close(dist.mode, th.tanh(expected) if squash else expected)
+
+
+def test_weight_entropy_is_the_categorical_entropy() -> None:
+    logits, loc, scale = random_params(5, 3, 4, seed=5)
+    dist = ParticleMixture(logits, loc, scale)
+    th.testing.assert_close(dist.weight_entropy(), Categorical(logits=logits).entropy().sum(-1))
+
+
+@pytest.mark.parametrize("squash", [False, True])
+def test_far_actions_are_finite_with_finite_gradients(squash: bool) -> None:
+    logits, loc, scale = random_params(4, 2, 5, seed=6)
+    logits, loc, scale = (t.float().requires_grad_(True) for t in (logits, loc, scale))
+    dist = ParticleMixture(logits, loc, scale.clamp_min(0.05), squash=squash)
+    if squash:
+        x = th.tensor([[1e3, -1e3]] * 4)
+        lp = dist.log_prob_from_pre_tanh(x)
+        lp_clamped = dist.log_prob(th.tensor([[1.0, -1.0]] * 4))  # on the boundary: clamped before atanh
+        assert th.isfinite(lp_clamped).all()
+    else:
+        lp = dist.log_prob(th.tensor([[1e3, -1e3]] * 4))
+    assert th.isfinite(lp).all()
+    lp.sum().backward()
+    for t in (logits, loc, scale):
+        assert t.grad is not None and th.isfinite(t.grad).all()
+    assert th.isfinite(logits.grad).all() and logits.grad.abs().sum() > 0
