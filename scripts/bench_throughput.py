@@ -1,0 +1,268 @@
+"""PPO ``learn()`` throughput and ``predict()`` latency: SB3's Gaussian ``MlpPolicy`` vs ``PFPNMlpPolicy``.
+
+BENCHMARKS.md §1 (cost). Every config runs the same PPO hyperparameters (the PFPN
+reference's Bullet settings, PFPN.md §6) in one process with ``torch.set_num_threads(1)``.
+Runs are alternated: round ``r`` runs every config once (Gaussian, PFPN n=10, 35, 100, ...),
+``--repeats`` rounds in all, so slow drifts of the machine hit every config alike. A run is
+a fresh model (seed ``--seed + r``, the same for all configs of a round) that first learns
+``--warmup`` steps untimed (one rollout and one update: allocations, first backward), then
+``model.learn(--timesteps, reset_num_timesteps=False)`` is timed with ``time.perf_counter``.
+After it, ``predict()`` of one observation is timed ``--predict-calls`` times (deterministic
+and stochastic). Results: ``<out>/throughput_ppo_<env>.json`` (every raw timing, machine,
+versions, command) and ``<out>/throughput_ppo_<env>.md`` (table).
+
+Example::
+
+    python scripts/bench_throughput.py --env HalfCheetahBulletEnv-v0 HumanoidBulletEnv-v0 --particles 10 35 100
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import platform
+import shlex
+import statistics
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pybullet_envs_gymnasium  # noqa: F401  (registers the Bullet envs)
+import stable_baselines3
+import torch as th
+from stable_baselines3 import PPO
+
+import sb3_pfpn
+
+#: PPO settings shared by every config (PFPN.md §6, the reference's Bullet PPO); SB3 defaults otherwise
+#: (clip_range 0.2, ent_coef 0.0, vf_coef 0.5, normalize_advantage True, ortho_init True), one env.
+PPO_KWARGS: dict[str, Any] = {
+    "n_steps": 2048,
+    "batch_size": 128,
+    "n_epochs": 10,
+    "learning_rate": 3e-4,
+    "gamma": 0.99,
+    "gae_lambda": 0.95,
+    "clip_range": 0.2,
+    "max_grad_norm": 1.0,
+}
+#: Network settings shared by every config; ``activation_fn`` is ``th.nn.ReLU``.
+NET_KWARGS: dict[str, Any] = {"net_arch": {"pi": [256, 256], "vf": [256, 256]}}
+
+
+@dataclass(frozen=True)
+class Config:
+    """One benchmarked policy.
+
+    :param name: label in the tables (``gaussian``, ``pfpn10``, ...)
+    :param policy: SB3 policy alias
+    :param policy_kwargs: extra policy arguments on top of :data:`NET_KWARGS`
+    """
+
+    name: str
+    policy: str
+    policy_kwargs: dict[str, Any] = field(default_factory=dict)
+
+
+def machine_info() -> dict[str, Any]:
+    """CPU model and count, Python / torch / SB3 / sb3_pfpn versions, date and the exact command line."""
+    cpu = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "cpu_model": cpu,
+        "cpu_count": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "torch": th.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "gymnasium": gym.__version__,
+        "sb3_pfpn": sb3_pfpn.__version__,
+        "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+        "command": shlex.join([sys.executable, *sys.argv]),
+    }
+
+
+def make_configs(particles: list[int]) -> list[Config]:
+    """Gaussian first, then one PFPN config per particle count."""
+    return [Config("gaussian", "MlpPolicy")] + [Config(f"pfpn{n}", "PFPNMlpPolicy", {"n_particles": n}) for n in particles]
+
+
+def predict_latency_us(model: PPO, obs: np.ndarray, calls: int, deterministic: bool) -> list[float]:
+    """Wall time of ``model.predict(obs)`` for one observation, ``calls`` times, in microseconds."""
+    for _ in range(20):  # warm-up
+        model.predict(obs, deterministic=deterministic)
+    times = []
+    for _ in range(calls):
+        start = time.perf_counter_ns()
+        model.predict(obs, deterministic=deterministic)
+        times.append((time.perf_counter_ns() - start) / 1e3)
+    return times
+
+
+def run_once(env_id: str, config: Config, seed: int, timesteps: int, warmup: int, predict_calls: int) -> dict[str, Any]:
+    """One fresh model: untimed warm-up, timed ``learn(timesteps)``, then ``predict()`` latencies.
+
+    :return: raw timings of the run
+    """
+    env = gym.make(env_id)
+    policy_kwargs = dict(NET_KWARGS, activation_fn=th.nn.ReLU, **config.policy_kwargs)
+    model = PPO(config.policy, env, policy_kwargs=policy_kwargs, seed=seed, verbose=0, device="cpu", **PPO_KWARGS)
+    start = time.perf_counter()
+    model.learn(warmup)
+    warmup_s = time.perf_counter() - start
+    steps_before = model.num_timesteps
+    wall, cpu = time.perf_counter(), time.process_time()
+    model.learn(timesteps, reset_num_timesteps=False)
+    learn_s, learn_cpu_s = time.perf_counter() - wall, time.process_time() - cpu
+    steps = model.num_timesteps - steps_before
+    obs, _ = env.reset(seed=seed)
+    det = predict_latency_us(model, obs, predict_calls, deterministic=True)
+    sto = predict_latency_us(model, obs, predict_calls, deterministic=False)
+    env.close()
+    return {
+        "config": config.name,
+        "seed": seed,
+        "warmup_steps": steps_before,
+        "warmup_s": warmup_s,
+        "steps": steps,
+        "learn_s": learn_s,
+        "learn_cpu_s": learn_cpu_s,
+        "steps_per_s": steps / learn_s,
+        "predict_det_median_us": statistics.median(det),
+        "predict_stoch_median_us": statistics.median(sto),
+        "predict_det_us": [round(t, 2) for t in det],
+        "predict_stoch_us": [round(t, 2) for t in sto],
+    }
+
+
+def summarize(runs: list[dict[str, Any]], configs: list[Config]) -> list[dict[str, Any]]:
+    """Per config: median and min-max steps/s, ratio of medians to Gaussian, paired per-round ratios, latencies."""
+    by_config = {c.name: [r for r in runs if r["config"] == c.name] for c in configs}
+    base = by_config["gaussian"]
+    base_median = statistics.median(r["steps_per_s"] for r in base)
+    rows = []
+    for config in configs:
+        rs = by_config[config.name]
+        sps = [r["steps_per_s"] for r in rs]
+        # Rounds pair the runs: run i of every config shares seed and time slot.
+        paired = [r["steps_per_s"] / b["steps_per_s"] for r, b in zip(rs, base, strict=True)]
+        rows.append(
+            {
+                "config": config.name,
+                "n_particles": config.policy_kwargs.get("n_particles"),
+                "runs": len(rs),
+                "median_steps_per_s": statistics.median(sps),
+                "min_steps_per_s": min(sps),
+                "max_steps_per_s": max(sps),
+                "ratio_of_medians": statistics.median(sps) / base_median,
+                "paired_ratio_min": min(paired),
+                "paired_ratio_max": max(paired),
+                "predict_det_median_us": statistics.median(t for r in rs for t in r["predict_det_us"]),
+                "predict_stoch_median_us": statistics.median(t for r in rs for t in r["predict_stoch_us"]),
+            }
+        )
+    return rows
+
+
+def markdown(env_id: str, args: argparse.Namespace, info: dict[str, Any], rows: list[dict[str, Any]]) -> str:
+    """The results table with the command, machine, versions and settings above it."""
+    lines = [
+        f"# PPO throughput on {env_id}: Gaussian `MlpPolicy` vs `PFPNMlpPolicy`",
+        "",
+        f"- command: `{info['command']}`",
+        f"- date: {info['date']}",
+        f"- machine: {info['cpu_model']}, {info['cpu_count']} cores, {info['platform']}; torch.set_num_threads(1)",
+        f"- versions: python {info['python']}, torch {info['torch']}, stable-baselines3 {info['stable_baselines3']}, "
+        f"gymnasium {info['gymnasium']}, sb3_pfpn {info['sb3_pfpn']}",
+        f"- protocol: {args.repeats} alternated rounds over the configs; each run a fresh model (seed {args.seed}+round), "
+        f"{args.warmup} untimed warm-up steps, then `learn({args.timesteps})` timed; "
+        f"`predict()` median over {args.predict_calls} calls x {args.repeats} runs, one observation",
+        f"- PPO: {PPO_KWARGS}, one env; policy: {NET_KWARGS}, activation ReLU, ortho_init",
+        "",
+        "| config | n_particles | steps/s median | steps/s min-max | PFPN/Gaussian (ratio of medians) "
+        "| paired per-round ratio min-max | predict µs (det.) | predict µs (stoch.) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        lines.append(
+            f"| {row['config']} | {row['n_particles'] or '-'} | {row['median_steps_per_s']:.0f} "
+            f"| {row['min_steps_per_s']:.0f}-{row['max_steps_per_s']:.0f} | {row['ratio_of_medians']:.2f} "
+            f"| {row['paired_ratio_min']:.2f}-{row['paired_ratio_max']:.2f} "
+            f"| {row['predict_det_median_us']:.0f} | {row['predict_stoch_median_us']:.0f} |"
+        )
+    lines += ["", "Raw timings: the JSON file of the same name.", ""]
+    return "\n".join(lines)
+
+
+def bench_env(env_id: str, args: argparse.Namespace) -> None:
+    """Alternated runs of every config on one env; write the JSON and the markdown table."""
+    configs = make_configs(args.particles)
+    runs = []
+    for rnd in range(args.repeats):
+        for config in configs:
+            run = run_once(env_id, config, args.seed + rnd, args.timesteps, args.warmup, args.predict_calls)
+            run["round"] = rnd
+            runs.append(run)
+            print(
+                f"[{env_id}] round {rnd + 1}/{args.repeats} {config.name:>9}: {run['steps_per_s']:7.1f} steps/s "
+                f"({run['steps']} steps in {run['learn_s']:.1f} s, cpu {run['learn_cpu_s']:.1f} s), "
+                f"predict {run['predict_det_median_us']:.0f} µs",
+                flush=True,
+            )
+    rows = summarize(runs, configs)
+    info = machine_info()
+    out = Path(args.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    settings = dict(vars(args), ppo_kwargs=PPO_KWARGS, net_kwargs=NET_KWARGS, activation_fn="ReLU", torch_num_threads=1)
+    data = {
+        "env": env_id,
+        "machine": info,
+        "settings": settings,
+        "configs": [asdict(c) for c in configs],
+        "summary": rows,
+        "runs": runs,
+    }
+    (out / f"throughput_ppo_{env_id}.json").write_text(json.dumps(data, indent=1), encoding="utf-8")
+    table = markdown(env_id, args, info, rows)
+    (out / f"throughput_ppo_{env_id}.md").write_text(table, encoding="utf-8")
+    print(table)
+
+
+def parse_args() -> argparse.Namespace:
+    """Command-line flags."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument(
+        "--env", nargs="+", default=["HalfCheetahBulletEnv-v0"], help="env ids, benchmarked one after the other"
+    )
+    parser.add_argument("--particles", nargs="+", type=int, default=[10, 35, 100], help="PFPN n_particles values")
+    parser.add_argument("--repeats", type=int, default=3, help="alternated rounds (runs per config)")
+    parser.add_argument("--timesteps", type=int, default=8192, help="timed learn() steps per run")
+    parser.add_argument("--warmup", type=int, default=2048, help="untimed learn() steps before the timed part")
+    parser.add_argument("--predict-calls", type=int, default=1000, help="predict() calls timed per run and mode")
+    parser.add_argument("--seed", type=int, default=0, help="seed of round 0 (round r uses seed + r)")
+    parser.add_argument("--out-dir", default="benchmarks/results", help="where the JSON and markdown go")
+    return parser.parse_args()
+
+
+def main() -> None:
+    """Benchmark every requested env."""
+    args = parse_args()
+    th.set_num_threads(1)
+    for env_id in args.env:
+        bench_env(env_id, args)
+
+
+if __name__ == "__main__":
+    main()
