@@ -146,8 +146,9 @@ def test_registration_only_adds() -> None:
 
 
 def test_logger_callback_records_particle_statistics(tmp_path) -> None:
-    model = PPO("PFPNMlpPolicy", "Pendulum-v1", n_steps=32, batch_size=32, n_epochs=1, seed=0,
-                policy_kwargs=dict(resample_interval=32))
+    model = PPO(
+        "PFPNMlpPolicy", "Pendulum-v1", n_steps=32, batch_size=32, n_epochs=1, seed=0, policy_kwargs=dict(resample_interval=32)
+    )
     with th.no_grad():
         model.policy.action_net.logits_net.bias[0] = -40.0
     model.set_logger(configure(str(tmp_path), ["csv"]))
@@ -156,6 +157,6 @@ def test_logger_callback_records_particle_statistics(tmp_path) -> None:
     header = rows[0].split(",")
     for key in ("train/dead_particles", "train/resampled", "train/resampled_total", "train/weight_entropy"):
         assert key in header
-    last = dict(zip(header, rows[-1].split(",")))
+    last = dict(zip(header, rows[-1].split(","), strict=True))
     assert float(last["train/resampled_total"]) == 1.0
     assert 0.0 < float(last["train/weight_entropy"]) <= np.log(10) + 1e-6

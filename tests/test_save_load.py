@@ -82,7 +82,12 @@ def test_policy_save_load_keeps_pfpn_kwargs(tmp_path: Path) -> None:
 
 def run(seed: int) -> dict[str, th.Tensor]:
     model = PPO(
-        "PFPNMlpPolicy", "Pendulum-v1", n_steps=64, batch_size=32, n_epochs=2, seed=seed,
+        "PFPNMlpPolicy",
+        "Pendulum-v1",
+        n_steps=64,
+        batch_size=32,
+        n_epochs=2,
+        seed=seed,
         policy_kwargs=dict(resample_interval=64),
     )
     with th.no_grad():

@@ -27,6 +27,7 @@ __all__ = ["ParticleMixture", "log_normal_pdf", "tanh_log_det_jacobian"]
 
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 _LOG_2 = math.log(2.0)
+_EMPTY = th.Size()
 
 
 def log_normal_pdf(value: th.Tensor, loc: th.Tensor, scale: th.Tensor) -> th.Tensor:
@@ -160,7 +161,7 @@ class ParticleMixture(Distribution):
     def _expanded(self, t: th.Tensor) -> th.Tensor:
         return t.expand(self.logits.shape)
 
-    def sample_indices(self, sample_shape: th.Size = th.Size()) -> th.Tensor:
+    def sample_indices(self, sample_shape: th.Size = _EMPTY) -> th.Tensor:
         """Draw a particle index per dimension (Gumbel-max, an exact categorical draw).
 
         :param sample_shape: leading sample shape
@@ -172,7 +173,7 @@ class ParticleMixture(Distribution):
             gumbel = -th.log(-th.log(u.clamp_min(th.finfo(u.dtype).tiny)))
             return (self.logits.detach() + gumbel).argmax(dim=-1)
 
-    def sample_pre_tanh(self, sample_shape: th.Size = th.Size()) -> th.Tensor:
+    def sample_pre_tanh(self, sample_shape: th.Size = _EMPTY) -> th.Tensor:
         """Draw the pre-tanh value: particle ``k ~ Cat(w)``, then ``mu_k + sigma_k * eps``.
 
         :param sample_shape: leading sample shape
@@ -185,7 +186,7 @@ class ParticleMixture(Distribution):
             scale = self._expanded(self.scale).expand(shape).gather(-1, idx).squeeze(-1)
             return loc + scale * th.randn_like(loc)
 
-    def sample(self, sample_shape: th.Size = th.Size()) -> th.Tensor:
+    def sample(self, sample_shape: th.Size = _EMPTY) -> th.Tensor:
         """Draw actions, ``(*sample_shape, *batch, m)`` (``tanh``-ed when squashed)."""
         x = self.sample_pre_tanh(sample_shape)
         return th.tanh(x) if self.squash else x

@@ -1,0 +1,289 @@
+"""Short PPO learning comparison: SB3's Gaussian ``MlpPolicy`` vs ``PFPNMlpPolicy`` (BENCHMARKS.md §2, quick tier).
+
+Every (policy, seed) is one independent job; ``--workers`` jobs run in parallel processes,
+each with ``torch.set_num_threads(1)``. The hyperparameters (:data:`PPO_KWARGS`, the same for
+every policy) are rl-baselines3-zoo's Pendulum-v1 PPO ones without gSDE: 4 envs
+(``make_vec_env``), ``VecNormalize`` on observations and rewards, n_steps 1024, batch 64,
+10 epochs, lr 1e-3, gamma 0.9, GAE 0.95, clip 0.2, no entropy bonus; SB3's default network
+(``[64, 64]`` tanh, separate actor and critic). PFPN adds only ``n_particles``.
+
+Evaluation: the deterministic policy on a separate single env (seed ``seed + 10_000``) wrapped in a
+``VecNormalize`` with the training statistics (``training=False, norm_reward=False``), ``--eval-episodes``
+episodes at step 0 and every ``--eval-freq`` steps. Area under the curve (AUC) is the
+trapezoidal integral of the mean eval return over timesteps divided by the timesteps, i.e. the
+time-averaged return.
+
+Each finished run is appended as one JSON line to ``<out>/learning_ppo_<env>.jsonl``; a
+(policy, seed, timesteps) already there is skipped, so reruns with more seeds add up. Then the
+table ``<out>/learning_ppo_<env>.md`` and the plot ``<out>/learning_ppo_<env>.png`` are rebuilt
+from every line of the file with the requested timesteps.
+
+Example::
+
+    python scripts/compare_learning.py --env Pendulum-v1 --seeds 0 1 2 --timesteps 100000 --policies gaussian pfpn
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+import numpy as np
+import torch as th
+from bench_throughput import machine_info
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import VecNormalize, sync_envs_normalization
+
+import sb3_pfpn  # noqa: F401  (registers PFPNMlpPolicy)
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+#: Environments per training run (``make_vec_env``).
+N_ENVS = 4
+#: PPO settings, identical for every policy (zoo Pendulum-v1 PPO without gSDE).
+PPO_KWARGS: dict[str, Any] = {
+    "n_steps": 1024,
+    "batch_size": 64,
+    "n_epochs": 10,
+    "learning_rate": 1e-3,
+    "gamma": 0.9,
+    "gae_lambda": 0.95,
+    "clip_range": 0.2,
+    "ent_coef": 0.0,
+    "use_sde": False,
+}
+#: ``VecNormalize`` settings of the training envs (``gamma`` as PPO's).
+NORM_KWARGS: dict[str, Any] = {"norm_obs": True, "norm_reward": True, "gamma": 0.9}
+#: ``--policies`` name -> SB3 policy alias; ``pfpn`` also gets ``n_particles``.
+POLICIES: dict[str, str] = {"gaussian": "MlpPolicy", "pfpn": "PFPNMlpPolicy"}
+
+
+class PeriodicEval(BaseCallback):
+    """Deterministic evaluation on a separate ``VecNormalize`` env at step 0 and every ``eval_freq`` steps.
+
+    :param eval_env: the evaluation env (``training=False, norm_reward=False``)
+    :param eval_freq: env steps (all training envs together) between evaluations
+    :param n_episodes: episodes per evaluation
+    """
+
+    def __init__(self, eval_env: VecNormalize, eval_freq: int, n_episodes: int) -> None:
+        super().__init__()
+        self.eval_env, self.eval_freq, self.n_episodes = eval_env, eval_freq, n_episodes
+        self.next_eval = 0
+        self.curve: list[dict[str, float]] = []
+
+    def evaluate(self) -> None:
+        """Copy the training normalisation statistics over and record one evaluation."""
+        sync_envs_normalization(self.training_env, self.eval_env)
+        returns, _ = evaluate_policy(
+            self.model, self.eval_env, self.n_episodes, deterministic=True, return_episode_rewards=True
+        )
+        self.curve.append(
+            {"timesteps": self.num_timesteps, "mean_return": float(np.mean(returns)), "std_return": float(np.std(returns))}
+        )
+        self.next_eval += self.eval_freq
+
+    def _on_training_start(self) -> None:
+        self.evaluate()
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.next_eval:
+            self.evaluate()
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.curve[-1]["timesteps"] != self.num_timesteps:
+            self.evaluate()
+
+
+def auc(curve: list[dict[str, float]]) -> float:
+    """Time-averaged mean eval return: trapezoidal area under the curve over its timestep span."""
+    x = np.array([p["timesteps"] for p in curve], dtype=float)
+    y = np.array([p["mean_return"] for p in curve], dtype=float)
+    return float(np.sum((y[1:] + y[:-1]) / 2 * np.diff(x)) / (x[-1] - x[0]))
+
+
+def policy_label(policy: str, n_particles: int) -> str:
+    """``gaussian`` or ``pfpn<n>``."""
+    return f"pfpn{n_particles}" if policy == "pfpn" else policy
+
+
+def run_job(
+    env_id: str, policy: str, n_particles: int, seed: int, timesteps: int, eval_freq: int, eval_episodes: int
+) -> dict[str, Any]:
+    """Train one PPO model with periodic evaluation (runs in a worker process).
+
+    :return: the run's record (one JSON line)
+    """
+    th.set_num_threads(1)
+    env = VecNormalize(make_vec_env(env_id, n_envs=N_ENVS, seed=seed), **NORM_KWARGS)
+    eval_env = VecNormalize(make_vec_env(env_id, n_envs=1, seed=seed + 10_000), training=False, norm_reward=False)
+    policy_kwargs = {"n_particles": n_particles} if policy == "pfpn" else {}
+    model = PPO(POLICIES[policy], env, policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0, **PPO_KWARGS)
+    callback = PeriodicEval(eval_env, eval_freq, eval_episodes)
+    start = time.perf_counter()
+    model.learn(timesteps, callback=callback)
+    wall_s = time.perf_counter() - start
+    return {
+        "env": env_id,
+        "policy": policy_label(policy, n_particles),
+        "sb3_policy": POLICIES[policy],
+        "policy_kwargs": policy_kwargs,
+        "seed": seed,
+        "timesteps": timesteps,
+        "n_envs": N_ENVS,
+        "ppo_kwargs": PPO_KWARGS,
+        "vecnormalize": NORM_KWARGS,
+        "eval_freq": eval_freq,
+        "eval_episodes": eval_episodes,
+        "curve": callback.curve,
+        "final_return": callback.curve[-1]["mean_return"],
+        "auc": auc(callback.curve),
+        "wall_s": wall_s,
+        "machine": machine_info(),
+    }
+
+
+def load_runs(path: Path) -> list[dict[str, Any]]:
+    """Every record of the JSONL file (none if it does not exist)."""
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+
+
+def summarize(runs: list[dict[str, Any]], labels: list[str]) -> list[dict[str, Any]]:
+    """Per policy: seeds, median and min–max final return, mean AUC."""
+    rows = []
+    for label in labels:
+        rs = sorted((r for r in runs if r["policy"] == label), key=lambda r: r["seed"])
+        if not rs:
+            continue
+        finals = [r["final_return"] for r in rs]
+        rows.append(
+            {
+                "policy": label,
+                "seeds": [r["seed"] for r in rs],
+                "final_median": statistics.median(finals),
+                "final_min": min(finals),
+                "final_max": max(finals),
+                "auc_mean": statistics.mean(r["auc"] for r in rs),
+                "finals": finals,
+                "wall_s_median": statistics.median(r["wall_s"] for r in rs),
+            }
+        )
+    return rows
+
+
+def write_markdown(path: Path, env_id: str, args: argparse.Namespace, rows: list[dict[str, Any]]) -> None:
+    """The learning table, with command, date, machine, versions and hyperparameters."""
+    info = machine_info()
+    lines = [
+        f"# PPO learning on {env_id}: Gaussian `MlpPolicy` vs `PFPNMlpPolicy`",
+        "",
+        f"- command (last): `{info['command']}`",
+        f"- date (table written): {info['date']}; each run's own date, machine and versions are in the JSONL file",
+        f"- machine: {info['cpu_model']}, {info['cpu_count']} cores, {info['platform']}; "
+        f"{args.workers} runs in parallel, torch.set_num_threads(1) each",
+        f"- versions: python {info['python']}, torch {info['torch']}, stable-baselines3 {info['stable_baselines3']}, "
+        f"gymnasium {info['gymnasium']}, sb3_pfpn {info['sb3_pfpn']}",
+        f"- PPO ({args.timesteps} steps, {N_ENVS} envs via make_vec_env, VecNormalize {NORM_KWARGS}): {PPO_KWARGS}; "
+        "SB3 default network ([64, 64] tanh, separate pi/vf, ortho_init); PFPN adds only n_particles",
+        f"- eval: deterministic policy, separate env with the training VecNormalize stats (training=False, "
+        f"norm_reward=False), {args.eval_episodes} episodes at step 0 and every {args.eval_freq} steps; "
+        "final = last evaluation; AUC = trapezoidal area under the mean-return curve / timesteps",
+        "",
+        "| policy | seeds | final return median | final return min-max | mean AUC | per-seed final | wall s/run (median) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        per_seed = ", ".join(f"{f:.0f}" for f in row["finals"])
+        lines.append(
+            f"| {row['policy']} | {len(row['seeds'])} | {row['final_median']:.1f} | {row['final_min']:.1f} to "
+            f"{row['final_max']:.1f} | {row['auc_mean']:.1f} | {per_seed} | {row['wall_s_median']:.0f} |"
+        )
+    lines += ["", f"Curves: `{path.with_suffix('.png').name}`; raw records: `{path.with_suffix('.jsonl').name}`.", ""]
+    path.write_text("\n".join(lines), encoding="utf-8")
+
+
+def plot(path: Path, env_id: str, runs: list[dict[str, Any]], labels: list[str]) -> None:
+    """Median across seeds of the mean eval return, min–max shaded, one line per policy."""
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
+    for label in labels:
+        rs = [r for r in runs if r["policy"] == label]
+        if not rs:
+            continue
+        x = np.array([p["timesteps"] for p in rs[0]["curve"]])
+        y = np.array([[p["mean_return"] for p in r["curve"]] for r in rs])
+        (line,) = ax.plot(x, np.median(y, axis=0), label=f"{label} ({len(rs)} seeds)")
+        ax.fill_between(x, y.min(axis=0), y.max(axis=0), color=line.get_color(), alpha=0.2)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("deterministic eval return (mean of episodes)")
+    ax.set_title(f"PPO on {env_id}: median across seeds, min-max shaded")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def parse_args() -> argparse.Namespace:
+    """Command-line flags."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env", default="Pendulum-v1", help="gymnasium env id")
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="training seeds")
+    parser.add_argument("--timesteps", type=int, default=100_000, help="training steps per run")
+    parser.add_argument("--policies", nargs="+", choices=sorted(POLICIES), default=["gaussian", "pfpn"], help="policies")
+    parser.add_argument("--n-particles", type=int, default=10, help="PFPN particles per action dimension")
+    parser.add_argument("--eval-freq", type=int, default=10_000, help="env steps between evaluations")
+    parser.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation")
+    parser.add_argument("--workers", type=int, default=2, help="parallel processes")
+    parser.add_argument("--out-dir", default="benchmarks/results", help="where the JSONL, markdown and PNG go")
+    return parser.parse_args()
+
+
+def main() -> None:
+    """Run the missing jobs in parallel, append each as it finishes, rebuild table and plot."""
+    args = parse_args()
+    out = Path(args.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    jsonl = out / f"learning_ppo_{args.env}.jsonl"
+    labels = [policy_label(p, args.n_particles) for p in args.policies]
+    done = {(r["policy"], r["seed"], r["timesteps"]) for r in load_runs(jsonl)}
+    jobs = [
+        (p, s) for s in args.seeds for p in args.policies if (policy_label(p, args.n_particles), s, args.timesteps) not in done
+    ]
+    print(f"{len(jobs)} jobs to run, {len(args.seeds) * len(args.policies) - len(jobs)} already in {jsonl}", flush=True)
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        futures = {
+            pool.submit(run_job, args.env, p, args.n_particles, s, args.timesteps, args.eval_freq, args.eval_episodes): (p, s)
+            for p, s in jobs
+        }
+        for future in as_completed(futures):
+            record = future.result()
+            with jsonl.open("a", encoding="utf-8") as f:
+                f.write(json.dumps(record) + "\n")
+            print(
+                f"{record['policy']:>9} seed {record['seed']}: final {record['final_return']:8.1f}, "
+                f"AUC {record['auc']:8.1f}, {record['wall_s']:.0f} s",
+                flush=True,
+            )
+    # Every seed in the file counts (reruns add up); curves must share the evaluation grid.
+    runs = [r for r in load_runs(jsonl) if r["timesteps"] == args.timesteps and r["eval_freq"] == args.eval_freq]
+    rows = summarize(runs, labels)
+    write_markdown(out / f"learning_ppo_{args.env}.md", args.env, args, rows)
+    plot(out / f"learning_ppo_{args.env}.png", args.env, runs, labels)
+    print((out / f"learning_ppo_{args.env}.md").read_text(encoding="utf-8"))
+
+
+if __name__ == "__main__":
+    main()
