@@ -69,3 +69,8 @@ def test_unknown_kwargs_are_named_with_a_suggestion() -> None:
         PPO("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=dict(n_particle=5))
     with pytest.raises(TypeError, match="Gaussian-only options"):
         PPO("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=dict(log_std_init=-1.0))
+
+
+def test_bad_resample_options() -> None:
+    with pytest.raises(ValueError, match=r"resample_targets must be one of \('live', 'all'\)"):
+        build(spaces.Box(-1.0, 1.0, (2,)), resample_targets="top3")

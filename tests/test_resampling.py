@@ -68,12 +68,12 @@ def test_dead_particle_is_revived_next_to_a_live_target() -> None:
     act(head)
     loc0, log_std0 = head.loc.detach().clone(), head.log_std.detach().clone()
     w0 = head.logits_net.weight.detach().clone()
-    assert head.resample_particles() == len(DEAD)
+    assert head.resample_particles().count == len(DEAD)
     for (i, j), t in targets_of(head, w0).items():
         gap = abs(float(head.loc.detach()[i, j] - loc0[i, t]))
         sigma = math.exp(float(log_std0[i, t]))
         assert MIN_JITTER * sigma * 0.999 <= gap <= (1 + MIN_JITTER) * sigma * 1.001
-        assert float(head.log_std[i, j]) == pytest.approx(float(log_std0[i, t].clamp(-20, 2)))
+        assert float(head.log_std.detach()[i, j]) == pytest.approx(float(log_std0[i, t].clamp(-20, 2)))
     assert not head.dead_mask().any() and int(head.n_acted) == 0  # statistics reset
     assert int(head.n_resampled) == len(DEAD)
 
@@ -115,7 +115,7 @@ def test_live_particles_are_untouched() -> None:
         for k in range(N):
             if (i, k) in DEAD:
                 continue
-            assert float(head.loc[i, k]) == float(loc0[i, k])
+            assert float(head.loc.detach()[i, k]) == float(loc0[i, k])
             assert float(head.log_std[i, k]) == float(log_std0[i, k])
             assert th.equal(head.logits_net.weight[i * N + k], w0[i * N + k])
             c = sum(1 for (d, _), t in picks.items() if d == i and t == k)
@@ -213,3 +213,57 @@ def test_resampling_in_ppo_keeps_every_rollout_consistent() -> None:
     # 96 acted states are reached during rollout 2; the surgery waits for rollout 3's start.
     assert callback.resampled_at == [0, 0, 2, 2]
     assert th.isfinite(model.policy.action_net.loc).all()
+
+
+def test_reference_target_rule_may_pick_dead_targets() -> None:
+    """``resample_targets="all"`` (the reference's PPO setting) draws among all particles."""
+    head = make_head()
+    head.resample_targets = "all"
+    act(head)
+    with th.no_grad():
+        head.weight_sum[0] = th.nn.functional.one_hot(th.tensor(4), N).float()  # only dead (0, 4) has mass
+    w0, b0 = head.logits_net.weight.detach().clone(), head.logits_net.bias.detach().clone()
+    head.resample_particles()
+    # (0, 1) and (0, 4) both chose the dead (0, 4): they share its old row, and its old bias minus log 2
+    for j in (1, 4):
+        assert th.equal(head.logits_net.weight[j], w0[4])
+        assert float(head.logits_net.bias[j]) == pytest.approx(float(b0[4]) - math.log(2), rel=1e-6)
+    # with the default "live" rule the same statistics fall back to a uniform draw among live particles
+    head2 = make_head()
+    act(head2)
+    with th.no_grad():
+        head2.weight_sum[0] = th.nn.functional.one_hot(th.tensor(4), N).float()
+    w0 = head2.logits_net.weight.detach().clone()
+    head2.resample_particles()
+    assert all(t not in (1, 4) for (i, _), t in targets_of(head2, w0).items() if i == 0)
+
+
+def test_moments_are_kept_when_reset_is_off() -> None:
+    head = make_head()
+    head.reset_moments = False
+    opt = th.optim.Adam(head.parameters(), lr=1e-3)
+    latent = act(head)
+    head(latent).logsumexp(-1).sum().backward()
+    opt.step()
+    before = {id(p): {k: v.clone() for k, v in opt.state[p].items()} for p in head.parameters()}
+    head.resample_particles(opt)
+    for p in head.parameters():
+        for k, v in opt.state[p].items():
+            assert th.equal(v, before[id(p)][k])
+
+
+def test_copy_rewritten_mirrors_the_surgery_into_a_target_head() -> None:
+    online, target = make_head(), make_head()
+    with th.no_grad():
+        for p in target.parameters():
+            p.add_(0.01)  # a lagging target differs everywhere
+    act(online)
+    plan = online.resample_particles()
+    untouched = [r for r in range(M * N) if r not in plan.rows]
+    before = target.logits_net.weight.detach().clone()
+    target.copy_rewritten(online, plan)
+    assert th.equal(target.logits_net.weight[plan.rows], online.logits_net.weight[plan.rows])
+    assert th.equal(target.logits_net.bias[plan.rows], online.logits_net.bias[plan.rows])
+    i, j = plan.entry_index()
+    assert th.equal(target.loc[i, j], online.loc[i, j]) and th.equal(target.log_std[i, j], online.log_std[i, j])
+    assert th.equal(target.logits_net.weight[untouched], before[untouched])

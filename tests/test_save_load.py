@@ -74,7 +74,7 @@ def test_policy_save_load_keeps_pfpn_kwargs(tmp_path: Path) -> None:
     model = PPO("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=dict(n_particles=4, learn_std=False, resample=False))
     model.policy.save(tmp_path / "policy.pth")
     policy = type(model.policy).load(tmp_path / "policy.pth")
-    assert policy.n_particles == 4 and not policy.learn_std and not policy.resample
+    assert policy.n_particles == 4 and not policy.particle_options.learn_std and not policy.particle_options.resample
     assert "action_net.log_std" not in dict(policy.named_parameters())  # a buffer: not trained
     assert "action_net.log_std" in policy.state_dict()
     th.testing.assert_close(policy.action_net.loc, model.policy.action_net.loc)

@@ -75,7 +75,7 @@ class ParticleMixture(Distribution):
         "loc": constraints.real,
         "scale": constraints.positive,
     }
-    has_rsample = False
+    has_rsample = True
     #: Clamp used before ``atanh`` when scoring a squashed action given only post-tanh.
     atanh_eps: float = 1e-6
 
@@ -190,6 +190,60 @@ class ParticleMixture(Distribution):
         """Draw actions, ``(*sample_shape, *batch, m)`` (``tanh``-ed when squashed)."""
         x = self.sample_pre_tanh(sample_shape)
         return th.tanh(x) if self.squash else x
+
+    def rsample_with_pre_tanh(self, sample_shape: th.Size = _EMPTY, temperature: float = 1.0) -> tuple[th.Tensor, th.Tensor]:
+        """Reparameterised draw (spec §4): Gumbel-softmax, hard forward, straight-through backward.
+
+        With Gumbel noise ``g`` and ``y = softmax((logits + g) / temperature)``, the one-hot
+        ``h`` of ``argmax y`` is an exact categorical draw. Every particle is sampled,
+        ``x_k = mu_k + sigma_k * eps_k``, and the forward value is the selected particle's,
+        ``a = sum_k h_k f(x_k)`` with ``f = tanh`` when squashed (identity otherwise). The
+        backward pass is that of the soft mixture ``sum_k y_k f(x_k)`` for the logits and
+        ``d a / d x_k = h_k f'(x_k)`` for the particles.
+
+        The returned pre-tanh value ``x`` equals ``sum_k h_k x_k``; its gradient is that of
+        ``atanh(a)`` (the logits part divided by ``1 - a^2``), so ``log_prob_from_pre_tanh(x)``
+        is the exact density of ``a`` and differentiable consistently with ``a``.
+
+        :param sample_shape: leading sample shape
+        :param temperature: Gumbel-softmax temperature (> 0; the reference uses 1)
+        :return: actions ``a`` and pre-tanh values ``x``, both ``(*sample_shape, *batch, m)``
+        """
+        if temperature <= 0:
+            raise ValueError(f"temperature must be > 0, got {temperature}")
+        shape = th.Size(sample_shape) + self.logits.shape
+        u = th.rand(shape, dtype=self.logits.dtype, device=self.logits.device)
+        gumbel = -th.log(-th.log(u.clamp_min(th.finfo(u.dtype).tiny)))
+        y = th.softmax((self.logits + gumbel) / temperature, dim=-1)
+        h = F.one_hot(y.argmax(dim=-1), self.n_particles).to(y.dtype)
+        x_all = self._expanded(self.loc) + self._expanded(self.scale) * th.randn(shape, dtype=y.dtype, device=y.device)
+        f_all = th.tanh(x_all) if self.squash else x_all
+        # forward: the selected particle; backward to the logits: the soft mixture
+        soft = ((y - y.detach()) * f_all.detach()).sum(dim=-1)
+        action = (h * f_all).sum(dim=-1) + soft
+        x = (h * x_all).sum(dim=-1)
+        # the gradient of x is that of atanh(a): d x / d a = 1 / (1 - a^2) (1 when unsquashed)
+        jacobian = (1.0 - action.detach() ** 2).clamp_min(1e-6) if self.squash else 1.0
+        x = x + soft / jacobian
+        return action, x
+
+    def rsample(self, sample_shape: th.Size = _EMPTY) -> th.Tensor:
+        """Reparameterised actions at temperature 1, see :meth:`rsample_with_pre_tanh`."""
+        return self.rsample_with_pre_tanh(sample_shape)[0]
+
+    def deterministic_st(self) -> th.Tensor:
+        """Deterministic action with a straight-through gradient (TD3/DDPG actors, spec §4).
+
+        Forward: ``f(mu[argmax w])``; backward: the gradient of ``sum_k w_k f(mu_k)`` for
+        the logits (no Gumbel noise) and ``f'(mu_k)`` for the selected particle's mean.
+
+        :return: actions, ``(*batch, m)``
+        """
+        w = self.weights
+        h = F.one_hot(w.argmax(dim=-1), self.n_particles).to(w.dtype)
+        loc = self._expanded(self.loc)
+        f = th.tanh(loc) if self.squash else loc
+        return (h * f).sum(dim=-1) + ((w - w.detach()) * f.detach()).sum(dim=-1)
 
     # ----- summaries ---------------------------------------------------------------
     def mode_indices(self) -> th.Tensor:

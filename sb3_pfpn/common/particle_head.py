@@ -16,17 +16,44 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Iterator
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch as th
 from torch import nn
 
-__all__ = ["ParticleHead", "even_particles", "squashed_particles"]
+__all__ = ["RESAMPLE_TARGETS", "ParticleHead", "ResamplePlan", "even_particles", "squashed_particles"]
 
 #: Clip of the copied log-std during resampling (reference values).
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
 #: Smallest magnitude of the uniform jitter ``u`` (reference: 1e-4), so a copy never sits on its target.
 MIN_JITTER = 1e-4
+#: How a dead particle's target is drawn: ``"live"`` (ours) or ``"all"`` (the reference's PPO setting).
+RESAMPLE_TARGETS = ("live", "all")
+
+
+@dataclass
+class ResamplePlan:
+    """What one resampling rewrote.
+
+    :param rows: logits-layer rows rewritten (revived particles and live targets), ``i * n + k``
+    :param entries: ``(i, j)`` of the revived particles
+    """
+
+    rows: list[int] = field(default_factory=list)
+    entries: list[tuple[int, int]] = field(default_factory=list)
+
+    @property
+    def count(self) -> int:
+        """Number of particles revived."""
+        return len(self.entries)
+
+    def entry_index(self) -> tuple[th.Tensor, th.Tensor]:
+        """The revived entries as two index tensors ``(i, j)`` for ``(m, n)`` arrays."""
+        return (
+            th.as_tensor([e[0] for e in self.entries], dtype=th.long),
+            th.as_tensor([e[1] for e in self.entries], dtype=th.long),
+        )
 
 
 def even_particles(low: np.ndarray, high: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -73,6 +100,10 @@ class ParticleHead(nn.Module):
     :param resample_interval: acted states between two automatic resamplings
     :param resample_threshold: a particle whose running max weight stays below this is
         dead; ``None`` gives the reference's ``0.05 / n``
+    :param resample_targets: ``"live"`` draws a dead particle's target among live particles
+        (ours), ``"all"`` among all particles, dead ones included (the reference's PPO setting)
+    :param reset_moments: zero the optimizer moments of rewritten entries (ours; the reference
+        leaves them stale)
     """
 
     weight_max: th.Tensor
@@ -90,6 +121,8 @@ class ParticleHead(nn.Module):
         resample: bool = True,
         resample_interval: int = 20_000,
         resample_threshold: float | None = None,
+        resample_targets: str = "live",
+        reset_moments: bool = True,
     ) -> None:
         super().__init__()
         m, n = loc.shape
@@ -98,6 +131,8 @@ class ParticleHead(nn.Module):
         self.resample = resample
         self.resample_interval = resample_interval
         self.resample_threshold = 0.05 / n if resample_threshold is None else resample_threshold
+        self.resample_targets = resample_targets
+        self.reset_moments = reset_moments
         self.logits_net = nn.Linear(latent_dim, m * n)
         self.loc = nn.Parameter(th.as_tensor(loc, dtype=th.float32))
         log_std = th.log(th.as_tensor(std, dtype=th.float32))
@@ -191,80 +226,105 @@ class ParticleHead(nn.Module):
         """Record that a gradient phase ran: a due resampling may happen at the next collection."""
         self.resample_pending.fill_(True)
 
-    def maybe_resample(self, optimizer: th.optim.Optimizer | None = None) -> int:
+    def maybe_resample(self, optimizer: th.optim.Optimizer | None = None) -> ResamplePlan | None:
         """Resample if enabled, a gradient phase ran since the last collection, and the
         interval has passed. Call only at the start of a collection phase.
 
         :param optimizer: optimizer whose moments of rewritten entries are reset
-        :return: number of particles rewritten
+        :return: what was rewritten, or None when no resampling was due
         """
         if not bool(self.resample_pending):
-            return 0
+            return None
         self.resample_pending.fill_(False)
         if not self.resample or int(self.n_acted) < self.resample_interval:
-            return 0
+            return None
         return self.resample_particles(optimizer)
 
     @th.no_grad()
-    def resample_particles(self, optimizer: th.optim.Optimizer | None = None) -> int:
-        """Revive every dead particle next to a live one (spec §3), then reset the statistics.
+    def resample_particles(self, optimizer: th.optim.Optimizer | None = None) -> ResamplePlan:
+        """Revive every dead particle next to a target particle (spec §3), then reset the statistics.
 
-        For dead particle ``(i, j)`` a live target ``t`` of dimension ``i`` is drawn with
-        probability proportional to its running weight sum; ``mu[i,j] = mu[i,t] +
-        sigma[i,t] * u`` with ``u ~ U(-1, 1)`` kept ``MIN_JITTER`` away from 0;
-        ``log_sigma[i,j] = clip(log_sigma[i,t], -20, 2)``; the logits row and bias of ``t``
-        are copied to ``j`` and ``log(c + 1)`` is subtracted from both biases, ``c`` being
-        the number of dead particles that chose ``t``, so the target's mass is shared
-        between it and its copies. Optimizer moments of every rewritten entry are zeroed.
+        For dead particle ``(i, j)`` a target ``t`` of dimension ``i`` is drawn with probability
+        proportional to its running weight sum (among live particles with
+        ``resample_targets="live"``, among all with ``"all"``, the reference's PPO setting);
+        ``mu[i,j] = mu[i,t] + sigma[i,t] * u`` with ``u ~ U(-1, 1)`` kept ``MIN_JITTER`` away
+        from 0; ``log_sigma[i,j] = clip(log_sigma[i,t], -20, 2)``; the logits row and bias of
+        ``t`` are copied to ``j`` and ``log(c + 1)`` is subtracted from both biases, ``c`` being
+        the number of dead particles that chose ``t``, so the target's mass is shared between it
+        and its copies. Every value is read before any is written. With ``reset_moments`` the
+        optimizer moments of every rewritten entry are zeroed.
 
         :param optimizer: optimizer holding this head's parameters (may be None)
-        :return: number of particles rewritten
+        :return: what was rewritten (``plan.count`` particles)
         """
         dead = self.dead_mask()
-        n_dead = int(dead.sum())
-        if n_dead == 0:
+        plan = ResamplePlan()
+        if not dead.any():
             self.reset_statistics()
-            return 0
+            return plan
         n = self.n_particles
         weight, bias = self.logits_net.weight, self.logits_net.bias
-        rows: list[int] = []  # logits rows rewritten (dead particles and their targets)
-        entries: list[tuple[int, int]] = []  # (i, j) of rewritten particles
+        old_loc, old_log_std = self.loc.detach().clone(), self.log_std.detach().clone()
+        old_weight, old_bias = weight.detach().clone(), bias.detach().clone()
         for i in range(self.action_dim):
             dead_j = th.nonzero(dead[i]).flatten()
             if dead_j.numel() == 0:
                 continue
-            live = ~dead[i]
-            probs = th.where(live, self.weight_sum[i].clamp_min(0.0), th.zeros_like(self.weight_sum[i]))
-            if float(probs.sum()) <= 0.0:  # degenerate statistics: uniform over live particles
-                probs = live.float()
+            allowed = th.ones_like(dead[i]) if self.resample_targets == "all" else ~dead[i]
+            probs = th.where(allowed, self.weight_sum[i].clamp_min(0.0), th.zeros_like(self.weight_sum[i]))
+            if float(probs.sum()) <= 0.0:  # degenerate statistics: uniform over the allowed particles
+                probs = allowed.float()
             targets = th.multinomial(probs, dead_j.numel(), replacement=True)
             u = th.empty(dead_j.numel(), device=self.loc.device).uniform_(-1.0, 1.0)
             u = u + th.where(u < 0, -MIN_JITTER, MIN_JITTER)
-            self.loc[i, dead_j] = self.loc[i, targets] + self.std[i, targets] * u
-            self.log_std[i, dead_j] = self.log_std[i, targets].clamp(LOG_STD_MIN, LOG_STD_MAX)
+            self.loc[i, dead_j] = old_loc[i, targets] + old_log_std[i, targets].exp() * u
+            self.log_std[i, dead_j] = old_log_std[i, targets].clamp(LOG_STD_MIN, LOG_STD_MAX)
             for t in targets.unique().tolist():
                 copies = dead_j[targets == t]
-                shift = float(np.log(copies.numel() + 1))
+                # c copies share the target's mass; a dead target (only with "all") loses its own share
+                c = copies.numel() + 1 - int(dead[i, t])
                 t_row, c_rows = i * n + t, i * n + copies
-                weight[c_rows] = weight[t_row].clone()
-                bias[t_row] -= shift
-                bias[c_rows] = bias[t_row].clone()
-                rows.extend([t_row, *c_rows.tolist()])
-            entries.extend((i, int(j)) for j in dead_j)
-        if optimizer is not None:
-            self._reset_moments(optimizer, rows, entries)
+                shifted = old_bias[t_row] - float(np.log(c))
+                if not dead[i, t]:
+                    bias[t_row] = shifted
+                    plan.rows.append(t_row)
+                weight[c_rows] = old_weight[t_row]
+                bias[c_rows] = shifted
+                plan.rows.extend(c_rows.tolist())
+            plan.entries.extend((i, int(j)) for j in dead_j)
+        if optimizer is not None and self.reset_moments:
+            self._reset_moments(optimizer, plan)
         self.reset_statistics()
-        self.n_resampled += n_dead
-        self._log_resampled += n_dead
-        return n_dead
+        self.n_resampled += plan.count
+        self._log_resampled += plan.count
+        return plan
 
-    def _reset_moments(self, optimizer: th.optim.Optimizer, rows: list[int], entries: list[tuple[int, int]]) -> None:
+    @th.no_grad()
+    def copy_rewritten(self, source: ParticleHead, plan: ResamplePlan) -> None:
+        """Copy the entries a resampling rewrote in ``source`` into this head (a target network).
+
+        Used by actors with a Polyak-averaged target copy (TD3/DDPG): the target's rows of the
+        revived particles and of their targets become the online ones, so the target never
+        keeps stale logits rows for particles that moved.
+
+        :param source: the online head that was resampled
+        :param plan: what the resampling rewrote
+        """
+        if plan.count == 0:
+            return
+        rows = th.as_tensor(plan.rows, dtype=th.long)
+        ent_i, ent_j = plan.entry_index()
+        self.logits_net.weight[rows] = source.logits_net.weight[rows]
+        self.logits_net.bias[rows] = source.logits_net.bias[rows]
+        self.loc[ent_i, ent_j] = source.loc[ent_i, ent_j]
+        self.log_std[ent_i, ent_j] = source.log_std[ent_i, ent_j]
+
+    def _reset_moments(self, optimizer: th.optim.Optimizer, plan: ResamplePlan) -> None:
         """Zero every per-entry optimizer state (Adam's ``exp_avg``/``exp_avg_sq``, momenta...)
         of the rewritten logits rows and particle entries."""
-        row_idx = th.as_tensor(rows, dtype=th.long)
-        ent_i = th.as_tensor([e[0] for e in entries], dtype=th.long)
-        ent_j = th.as_tensor([e[1] for e in entries], dtype=th.long)
-        targets: list[tuple[nn.Parameter, tuple[th.Tensor, ...]]] = [
+        row_idx = th.as_tensor(plan.rows, dtype=th.long)
+        ent_i, ent_j = plan.entry_index()
+        targets: list[tuple[th.Tensor, tuple[th.Tensor, ...]]] = [
             (self.logits_net.weight, (row_idx,)),
             (self.logits_net.bias, (row_idx,)),
             (self.loc, (ent_i, ent_j)),

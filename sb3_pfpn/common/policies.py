@@ -20,27 +20,12 @@ from stable_baselines3.common.torch_layers import CombinedExtractor, NatureCNN
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
-from sb3_pfpn.common.checks import check_box_space, check_particle_kwargs, check_unknown_kwargs
+from sb3_pfpn.common.checks import check_box_space
 from sb3_pfpn.common.distributions import PFPNDistribution
+from sb3_pfpn.common.options import GAUSSIAN_ONLY_KWARGS, split_policy_kwargs
 from sb3_pfpn.common.particle_head import ParticleHead, even_particles
 
 __all__ = ["PFPNActorCriticCnnPolicy", "PFPNActorCriticPolicy", "PFPNMultiInputActorCriticPolicy"]
-
-#: SB3 ActorCriticPolicy arguments a PFPN policy accepts and passes on.
-_SB3_KWARGS = (
-    "net_arch",
-    "activation_fn",
-    "ortho_init",
-    "use_sde",
-    "features_extractor_class",
-    "features_extractor_kwargs",
-    "share_features_extractor",
-    "normalize_images",
-    "optimizer_class",
-    "optimizer_kwargs",
-)
-#: PFPN's own arguments.
-PFPN_KWARGS = ("n_particles", "learn_std", "resample", "resample_interval", "resample_threshold", "action_range")
 
 
 class PFPNActorCriticPolicy(ActorCriticPolicy):
@@ -54,17 +39,12 @@ class PFPNActorCriticPolicy(ActorCriticPolicy):
     :param observation_space: observation space
     :param action_space: action space, a finite 1-D ``spaces.Box``
     :param lr_schedule: learning-rate schedule
-    :param n_particles: particles per action dimension (reference: 10 on Bullet tasks)
-    :param learn_std: train the particle log-stds (reference: yes)
-    :param resample: resample dead particles automatically
-    :param resample_interval: acted (rollout) states between two resamplings; 20,000 is
-        about 10 PPO rollouts of 2048 steps, the reference's 1600 optimizer steps
-    :param resample_threshold: running-max weight under which a particle is dead;
-        ``None`` gives ``0.05 / n_particles``
     :param action_range: ``(low, high)`` to place the particles on instead of the Box
         bounds (required when those are infinite)
-    :param kwargs: SB3 ``ActorCriticPolicy`` arguments (``net_arch``, ``activation_fn``,
-        ``ortho_init``, ``features_extractor_class``, ...); ``use_sde`` must be False
+    :param kwargs: the PFPN knobs of :class:`~sb3_pfpn.common.options.ParticleOptions`
+        (``n_particles``, ``resample_interval``, ...) and SB3 ``ActorCriticPolicy`` arguments
+        (``net_arch``, ``activation_fn``, ``ortho_init``, ``features_extractor_class``, ...);
+        ``use_sde`` must be False
     """
 
     action_net: ParticleHead
@@ -75,46 +55,28 @@ class PFPNActorCriticPolicy(ActorCriticPolicy):
         observation_space: spaces.Space,
         action_space: spaces.Space,
         lr_schedule: Schedule,
-        n_particles: int = 10,
-        learn_std: bool = True,
-        resample: bool = True,
-        resample_interval: int = 20_000,
-        resample_threshold: float | None = None,
         action_range: tuple[Any, Any] | None = None,
         **kwargs: Any,
     ) -> None:
-        unknown = {k: v for k, v in kwargs.items() if k not in _SB3_KWARGS}
-        check_unknown_kwargs(unknown, _SB3_KWARGS + PFPN_KWARGS, type(self).__name__)
-        if kwargs.get("use_sde", False):
-            raise ValueError(
-                "use_sde=True (gSDE) is a Gaussian-policy exploration scheme; PFPN explores through its "
-                "particle mixture. Set use_sde=False (the default) in the algorithm."
-            )
+        options, kwargs = split_policy_kwargs(kwargs, ActorCriticPolicy, type(self).__name__, extra=("action_range",))
         low, high = check_box_space(action_space, action_range)
-        check_particle_kwargs(n_particles, resample_interval, resample_threshold)
         # Plain attributes may be set before nn.Module.__init__; _build (called by the
         # parent constructor) needs them.
-        self.n_particles = int(n_particles)
-        self.learn_std = learn_std
-        self.resample = resample
-        self.resample_interval = int(resample_interval)
-        self.resample_threshold = resample_threshold
+        self.particle_options = options
         self.action_range = action_range
         self._particle_low, self._particle_high = low, high
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
 
+    @property
+    def n_particles(self) -> int:
+        """Particles per action dimension."""
+        return self.particle_options.n_particles
+
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        for key in ("log_std_init", "squash_output", "full_std", "use_expln"):
+        for key in GAUSSIAN_ONLY_KWARGS:
             data.pop(key, None)
-        data.update(
-            n_particles=self.n_particles,
-            learn_std=self.learn_std,
-            resample=self.resample,
-            resample_interval=self.resample_interval,
-            resample_threshold=self.resample_threshold,
-            action_range=self.action_range,
-        )
+        data.update(self.particle_options.to_kwargs(), action_range=self.action_range)
         return data
 
     def make_particle_head(self, latent_dim: int) -> ParticleHead:
@@ -124,15 +86,7 @@ class PFPNActorCriticPolicy(ActorCriticPolicy):
         :return: the head
         """
         loc, std = even_particles(self._particle_low, self._particle_high, self.n_particles)
-        return ParticleHead(
-            latent_dim,
-            loc,
-            std,
-            learn_std=self.learn_std,
-            resample=self.resample,
-            resample_interval=self.resample_interval,
-            resample_threshold=self.resample_threshold,
-        )
+        return self.particle_options.make_head(latent_dim, loc, std)
 
     def _build(self, lr_schedule: Schedule) -> None:
         """Create the networks and the optimizer (SB3's ``_build`` with a particle head)."""
@@ -184,7 +138,7 @@ class PFPNActorCriticPolicy(ActorCriticPolicy):
 
         :return: number of particles rewritten
         """
-        return self.action_net.resample_particles(self.optimizer)
+        return self.action_net.resample_particles(self.optimizer).count
 
     def get_particles(self) -> tuple[th.Tensor, th.Tensor]:
         """Particle means and stds, each ``(m, n)`` (detached copies)."""
