@@ -1,7 +1,7 @@
 """The main job: train PPO with a PFPN policy on a PyBullet task, evaluate, save.
 
 ``make train`` (``scripts/train_pfpn.py``) calls :func:`train_and_evaluate`.
-Hyperparameters are the PFPN reference's PPO Bullet settings (spec/PFPN.md §6):
+Hyperparameters are the PFPN reference's PPO Bullet settings:
 2048-step rollouts, minibatch 128, 10 epochs, clip 0.2, GAE 0.95, grad-norm clip
 1.0, learning rate 3e-4, separate [256, 256] ReLU actor and critic, 10 particles;
 observations and rewards are normalised with ``VecNormalize`` as rl_zoo3 does.

@@ -15,7 +15,7 @@ SelfPFPNDistribution = TypeVar("SelfPFPNDistribution", bound="PFPNDistribution")
 
 
 class PFPNDistribution(Distribution):
-    """SB3 ``Distribution`` over a :class:`ParticleMixture`.
+    """SB3 ``Distribution`` over a :class:`~sb3_pfpn.common.mixture.ParticleMixture`.
 
     The network part (particles and logits layer) lives in the policy's
     :class:`~sb3_pfpn.common.particle_head.ParticleHead`; this object only wraps the
@@ -54,7 +54,7 @@ class PFPNDistribution(Distribution):
         return self.distribution.log_prob(actions)
 
     def entropy(self) -> th.Tensor:
-        """Weight entropy summed over dimensions ``(B,)`` (the reference's choice, spec §1)."""
+        """Weight entropy summed over dimensions ``(B,)`` (the reference implementation's choice)."""
         return self.distribution.weight_entropy()
 
     def sample(self) -> th.Tensor:

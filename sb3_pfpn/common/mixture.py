@@ -192,7 +192,7 @@ class ParticleMixture(Distribution):
         return th.tanh(x) if self.squash else x
 
     def rsample_with_pre_tanh(self, sample_shape: th.Size = _EMPTY, temperature: float = 1.0) -> tuple[th.Tensor, th.Tensor]:
-        """Reparameterised draw (spec §4): Gumbel-softmax, hard forward, straight-through backward.
+        """Reparameterised draw: Gumbel-softmax, hard forward, straight-through backward.
 
         With Gumbel noise ``g`` and ``y = softmax((logits + g) / temperature)``, the one-hot
         ``h`` of ``argmax y`` is an exact categorical draw. Every particle is sampled,
@@ -232,7 +232,7 @@ class ParticleMixture(Distribution):
         return self.rsample_with_pre_tanh(sample_shape)[0]
 
     def deterministic_st(self) -> th.Tensor:
-        """Deterministic action with a straight-through gradient (TD3/DDPG actors, spec §4).
+        """Deterministic action with a straight-through gradient (TD3/DDPG actors).
 
         Forward: ``f(mu[argmax w])``; backward: the gradient of ``sum_k w_k f(mu_k)`` for
         the logits (no Gumbel noise) and ``f'(mu_k)`` for the selected particle's mean.
@@ -254,7 +254,7 @@ class ParticleMixture(Distribution):
     def mode(self) -> th.Tensor:
         """Deterministic action: the mean of the highest-weight particle, ``(*batch, m)``.
 
-        Not the weighted mean (the reference's choice). ``tanh``-ed when squashed.
+        As in the reference implementation, this is not the weighted mean. ``tanh``-ed when squashed.
         """
         idx = self.mode_indices().unsqueeze(-1)
         x = self._expanded(self.loc).gather(-1, idx).squeeze(-1)

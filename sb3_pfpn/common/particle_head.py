@@ -9,7 +9,7 @@ Owns, for ``m`` action dimensions and ``n`` particles per dimension:
 - running statistics of the weights over the states the policy acted on
   (``weight_max``, ``weight_sum``, ``(m, n)``) and a counter of those states, all
   buffers, so they survive ``save``/``load``;
-- the dead-particle resampling of the PFPN reference (spec §3).
+- the dead-particle resampling of the PFPN reference implementation (docs: algorithms/pfpn).
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ def even_particles(low: np.ndarray, high: np.ndarray, n: int) -> tuple[np.ndarra
 
 
 def squashed_particles(m: int, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Particles for a ``tanh``-squashed mixture (spec §2).
+    """Particles for a ``tanh``-squashed mixture (the reference implementation's placement).
 
     Centres evenly spaced in tanh space, ``c_k = -1 + (2/n)(k + 0.5)``, means
     ``atanh(c_k)``; each std is the larger pre-tanh gap to a neighbour.
@@ -242,7 +242,7 @@ class ParticleHead(nn.Module):
 
     @th.no_grad()
     def resample_particles(self, optimizer: th.optim.Optimizer | None = None) -> ResamplePlan:
-        """Revive every dead particle next to a target particle (spec §3), then reset the statistics.
+        """Revive every dead particle next to a target particle, then reset the statistics.
 
         For dead particle ``(i, j)`` a target ``t`` of dimension ``i`` is drawn with probability
         proportional to its running weight sum (among live particles with

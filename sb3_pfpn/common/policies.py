@@ -80,7 +80,7 @@ class PFPNActorCriticPolicy(ActorCriticPolicy):
         return data
 
     def make_particle_head(self, latent_dim: int) -> ParticleHead:
-        """Build the particle head, particles evenly spaced over the action range (spec §2).
+        """Build the particle head, particles evenly spaced over the action range.
 
         :param latent_dim: size of the actor latent
         :return: the head
