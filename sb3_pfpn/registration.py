@@ -2,13 +2,15 @@
 
 Only *adds* keys to each algorithm's ``policy_aliases``; an existing key is never
 replaced. Dotted paths and the classes themselves work without registration.
+sb3-contrib is optional: its algorithms get aliases only when it imports.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import warnings
 
-from stable_baselines3 import A2C, PPO
+from stable_baselines3 import A2C, DDPG, PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 
@@ -17,14 +19,22 @@ from sb3_pfpn.common.policies import (
     PFPNActorCriticPolicy,
     PFPNMultiInputActorCriticPolicy,
 )
+from sb3_pfpn.sac.policies import PFPNSACCnnPolicy, PFPNSACMultiInputPolicy, PFPNSACPolicy
+from sb3_pfpn.td3.policies import PFPNTD3CnnPolicy, PFPNTD3MultiInputPolicy, PFPNTD3Policy
 
 __all__ = ["ON_POLICY_ALIASES", "add_policy_aliases", "register"]
 
-ON_POLICY_ALIASES: dict[str, type[BasePolicy]] = {
-    "PFPNMlpPolicy": PFPNActorCriticPolicy,
-    "PFPNCnnPolicy": PFPNActorCriticCnnPolicy,
-    "PFPNMultiInputPolicy": PFPNMultiInputActorCriticPolicy,
-}
+
+def _aliases(
+    mlp: type[BasePolicy], cnn: type[BasePolicy] | None, multi: type[BasePolicy] | None
+) -> dict[str, type[BasePolicy]]:
+    found = {"PFPNMlpPolicy": mlp, "PFPNCnnPolicy": cnn, "PFPNMultiInputPolicy": multi}
+    return {k: v for k, v in found.items() if v is not None}
+
+
+ON_POLICY_ALIASES = _aliases(PFPNActorCriticPolicy, PFPNActorCriticCnnPolicy, PFPNMultiInputActorCriticPolicy)
+SAC_ALIASES = _aliases(PFPNSACPolicy, PFPNSACCnnPolicy, PFPNSACMultiInputPolicy)
+TD3_ALIASES = _aliases(PFPNTD3Policy, PFPNTD3CnnPolicy, PFPNTD3MultiInputPolicy)
 
 
 def add_policy_aliases(algo: type[BaseAlgorithm], aliases: dict[str, type[BasePolicy]]) -> None:
@@ -47,7 +57,38 @@ def add_policy_aliases(algo: type[BaseAlgorithm], aliases: dict[str, type[BasePo
             )
 
 
+def contrib_available() -> bool:
+    """Whether sb3-contrib is installed."""
+    return importlib.util.find_spec("sb3_contrib") is not None
+
+
+def _register_contrib() -> None:
+    from sb3_contrib import TQC, TRPO, CrossQ, RecurrentPPO
+
+    from sb3_pfpn.crossq.policies import PFPNCrossQPolicy
+    from sb3_pfpn.ppo_recurrent.policies import (
+        PFPNRecurrentActorCriticCnnPolicy,
+        PFPNRecurrentActorCriticPolicy,
+        PFPNRecurrentMultiInputActorCriticPolicy,
+    )
+    from sb3_pfpn.tqc.policies import PFPNTQCCnnPolicy, PFPNTQCMultiInputPolicy, PFPNTQCPolicy
+
+    add_policy_aliases(TRPO, ON_POLICY_ALIASES)
+    add_policy_aliases(TQC, _aliases(PFPNTQCPolicy, PFPNTQCCnnPolicy, PFPNTQCMultiInputPolicy))
+    add_policy_aliases(CrossQ, _aliases(PFPNCrossQPolicy, None, None))
+    recurrent = _aliases(
+        PFPNRecurrentActorCriticPolicy, PFPNRecurrentActorCriticCnnPolicy, PFPNRecurrentMultiInputActorCriticPolicy
+    )
+    recurrent.update({k.replace("Policy", "LstmPolicy"): v for k, v in recurrent.items()})
+    add_policy_aliases(RecurrentPPO, recurrent)
+
+
 def register() -> None:
-    """Add the PFPN aliases to PPO and A2C (idempotent)."""
+    """Add the PFPN aliases to every supported algorithm (idempotent)."""
     for algo in (PPO, A2C):
         add_policy_aliases(algo, ON_POLICY_ALIASES)
+    add_policy_aliases(SAC, SAC_ALIASES)
+    for algo in (TD3, DDPG):
+        add_policy_aliases(algo, TD3_ALIASES)
+    if contrib_available():
+        _register_contrib()

@@ -21,9 +21,9 @@ import math
 
 import torch as th
 import torch.nn.functional as F
-from torch.distributions import Distribution, constraints
+from torch.distributions import Distribution, constraints, register_kl
 
-__all__ = ["ParticleMixture", "log_normal_pdf", "tanh_log_det_jacobian"]
+__all__ = ["ParticleMixture", "kl_particle_mixtures", "log_normal_pdf", "tanh_log_det_jacobian"]
 
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 _LOG_2 = math.log(2.0)
@@ -286,3 +286,36 @@ class ParticleMixture(Distribution):
             squash=self.squash,
             validate_args=False,
         )
+
+
+@register_kl(ParticleMixture, ParticleMixture)
+def kl_particle_mixtures(p: ParticleMixture, q: ParticleMixture) -> th.Tensor:
+    """Matched-particle upper bound on ``KL(p || q)`` (registered with ``torch.distributions.kl``).
+
+    The KL between two Gaussian mixtures has no closed form. Matching particle ``k`` of ``p``
+    with particle ``k`` of ``q`` (the same parameter slot: the two mixtures are one policy
+    before and after an update), the log-sum inequality gives, per dimension,
+
+        KL(p_i || q_i) <= KL(w_p || w_q) + sum_k w_p,k KL(N(mu_p,k, s_p,k) || N(mu_q,k, s_q,k)),
+
+    summed over the independent dimensions. The bound is exact when only the weights change
+    and the particles are far apart, is 0 iff the parameters agree, and is smooth with a
+    positive semi-definite Hessian there — what TRPO's conjugate gradient needs; constraining
+    it constrains the true KL (it can only be looser). ``tanh`` squashing is a shared bijection
+    and does not change the KL.
+
+    :param p: the first mixture, batch ``(*batch,)``, ``m`` dimensions, ``n`` particles
+    :param q: the second mixture, same ``m`` and ``n``
+    :return: the bound, ``(*batch,)``
+    """
+    if p.logits.shape[-2:] != q.logits.shape[-2:] or p.squash != q.squash:
+        raise ValueError(
+            "The matched-particle KL needs two mixtures with the same (m, n) and squash; got "
+            f"{tuple(p.logits.shape[-2:])} squash={p.squash} and {tuple(q.logits.shape[-2:])} squash={q.squash}"
+        )
+    log_wp, log_wq = p.log_weights, q.log_weights
+    w_p = log_wp.exp()
+    kl_weights = (w_p * (log_wp - log_wq)).sum(dim=-1)
+    var_ratio = (p.scale / q.scale) ** 2
+    kl_normal = 0.5 * (var_ratio + ((p.loc - q.loc) / q.scale) ** 2 - 1.0 - th.log(var_ratio))
+    return (kl_weights + (w_p * kl_normal).sum(dim=-1)).sum(dim=-1)

@@ -1,16 +1,16 @@
-"""PFPN actor-critic policies for SB3's on-policy algorithms (PPO, A2C).
+"""PFPN actor-critic policies for the on-policy algorithms (PPO, A2C, TRPO; RecurrentPPO in ``sb3_pfpn.ppo_recurrent``).
 
-They extend :class:`stable_baselines3.common.policies.ActorCriticPolicy` through its
-hooks only: ``_build`` puts a :class:`ParticleHead` where the Gaussian ``action_net``
-would be, ``_get_action_dist_from_latent`` returns the particle mixture. ``forward``
-(SB3 calls it only while collecting) feeds the weight statistics and triggers the
-resampling at the first acting step after a gradient phase.
+They extend SB3's :class:`~stable_baselines3.common.policies.ActorCriticPolicy` through its
+hooks only: ``_build`` puts a :class:`ParticleHead` where the Gaussian ``action_net`` would
+be, ``_get_action_dist_from_latent`` returns the particle mixture. ``forward`` (SB3 calls it
+only while collecting) feeds the weight statistics and triggers the resampling at the first
+acting step after a gradient phase.
 """
 
 from __future__ import annotations
 
 from functools import partial
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
@@ -22,14 +22,19 @@ from torch import nn
 
 from sb3_pfpn.common.checks import check_box_space
 from sb3_pfpn.common.distributions import PFPNDistribution
-from sb3_pfpn.common.options import GAUSSIAN_ONLY_KWARGS, split_policy_kwargs
+from sb3_pfpn.common.options import GAUSSIAN_ONLY_KWARGS, ParticleOptions, split_policy_kwargs
 from sb3_pfpn.common.particle_head import ParticleHead, even_particles
 
-__all__ = ["PFPNActorCriticCnnPolicy", "PFPNActorCriticPolicy", "PFPNMultiInputActorCriticPolicy"]
+__all__ = [
+    "PFPNActorCriticCnnPolicy",
+    "PFPNActorCriticPolicy",
+    "PFPNMultiInputActorCriticPolicy",
+    "PFPNOnPolicyMixin",
+]
 
 
-class PFPNActorCriticPolicy(ActorCriticPolicy):
-    """Actor-critic policy whose actor is a Particle Filtering Policy Network.
+class PFPNOnPolicyMixin:
+    """The PFPN part of an on-policy actor-critic policy; put it before the SB3 class in the bases.
 
     Xu & Karamouzas, "Adaptive Discretization for Continuous Control using Particle
     Filtering Policy Network" (arXiv 2003.06959); reference implementation:
@@ -42,13 +47,16 @@ class PFPNActorCriticPolicy(ActorCriticPolicy):
     :param action_range: ``(low, high)`` to place the particles on instead of the Box
         bounds (required when those are infinite)
     :param kwargs: the PFPN knobs of :class:`~sb3_pfpn.common.options.ParticleOptions`
-        (``n_particles``, ``resample_interval``, ...) and SB3 ``ActorCriticPolicy`` arguments
+        (``n_particles``, ``resample_interval``, ...) and the SB3 policy's own arguments
         (``net_arch``, ``activation_fn``, ``ortho_init``, ``features_extractor_class``, ...);
         ``use_sde`` must be False
     """
 
+    #: The SB3 policy class this mixin extends (its constructor arguments are accepted).
+    sb3_policy: ClassVar[type[ActorCriticPolicy]] = ActorCriticPolicy
     action_net: ParticleHead
     action_dist: PFPNDistribution
+    particle_options: ParticleOptions
 
     def __init__(
         self,
@@ -58,14 +66,14 @@ class PFPNActorCriticPolicy(ActorCriticPolicy):
         action_range: tuple[Any, Any] | None = None,
         **kwargs: Any,
     ) -> None:
-        options, kwargs = split_policy_kwargs(kwargs, ActorCriticPolicy, type(self).__name__, extra=("action_range",))
+        options, kwargs = split_policy_kwargs(kwargs, self.sb3_policy, type(self).__name__, extra=("action_range",))
         low, high = check_box_space(action_space, action_range)
         # Plain attributes may be set before nn.Module.__init__; _build (called by the
         # parent constructor) needs them.
         self.particle_options = options
         self.action_range = action_range
         self._particle_low, self._particle_high = low, high
-        super().__init__(observation_space, action_space, lr_schedule, **kwargs)
+        super().__init__(observation_space, action_space, lr_schedule, **kwargs)  # type: ignore[call-arg]
 
     @property
     def n_particles(self) -> int:
@@ -73,7 +81,7 @@ class PFPNActorCriticPolicy(ActorCriticPolicy):
         return self.particle_options.n_particles
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
-        data = super()._get_constructor_parameters()
+        data = super()._get_constructor_parameters()  # type: ignore[misc]
         for key in GAUSSIAN_ONLY_KWARGS:
             data.pop(key, None)
         data.update(self.particle_options.to_kwargs(), action_range=self.action_range)
@@ -90,59 +98,66 @@ class PFPNActorCriticPolicy(ActorCriticPolicy):
 
     def _build(self, lr_schedule: Schedule) -> None:
         """Create the networks and the optimizer (SB3's ``_build`` with a particle head)."""
-        self._build_mlp_extractor()
-        self.action_dist = PFPNDistribution(int(np.prod(self.action_space.shape)))
-        self.action_net = self.make_particle_head(self.mlp_extractor.latent_dim_pi)
-        self.value_net = nn.Linear(self.mlp_extractor.latent_dim_vf, 1)
-        if self.ortho_init:
+        self._build_mlp_extractor()  # type: ignore[attr-defined]
+        self.action_dist = PFPNDistribution(int(np.prod(self.action_space.shape)))  # type: ignore[attr-defined]
+        self.action_net = self.make_particle_head(self.mlp_extractor.latent_dim_pi)  # type: ignore[attr-defined]
+        self.value_net = nn.Linear(self.mlp_extractor.latent_dim_vf, 1)  # type: ignore[attr-defined]
+        if self.ortho_init:  # type: ignore[attr-defined]
             # SB3's gains; the logits layer gets 0.01 so the initial weights are near uniform.
             module_gains: dict[nn.Module, float] = {
-                self.features_extractor: np.sqrt(2),
-                self.mlp_extractor: np.sqrt(2),
+                self.features_extractor: np.sqrt(2),  # type: ignore[attr-defined]
+                self.mlp_extractor: np.sqrt(2),  # type: ignore[attr-defined]
                 self.action_net: 0.01,
                 self.value_net: 1,
             }
-            if not self.share_features_extractor:
-                del module_gains[self.features_extractor]
-                module_gains[self.pi_features_extractor] = np.sqrt(2)
-                module_gains[self.vf_features_extractor] = np.sqrt(2)
+            if not self.share_features_extractor:  # type: ignore[attr-defined]
+                del module_gains[self.features_extractor]  # type: ignore[attr-defined]
+                module_gains[self.pi_features_extractor] = np.sqrt(2)  # type: ignore[attr-defined]
+                module_gains[self.vf_features_extractor] = np.sqrt(2)  # type: ignore[attr-defined]
             for module, gain in module_gains.items():
-                module.apply(partial(self.init_weights, gain=gain))
-        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
+                module.apply(partial(self.init_weights, gain=gain))  # type: ignore[attr-defined]
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[attr-defined]
 
-    def _get_action_dist_from_latent(self, latent_pi: th.Tensor) -> PFPNDistribution:  # type: ignore[override]
+    def _get_action_dist_from_latent(self, latent_pi: th.Tensor) -> PFPNDistribution:
         """The particle mixture for the actor latent ``(B, latent_dim_pi)``."""
         logits = self.action_net(latent_pi)
         return self.action_dist.proba_distribution(logits, self.action_net.loc, self.action_net.log_std)
 
-    def forward(self, obs: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+    def forward(self, *args: Any, **kwargs: Any) -> Any:
         """SB3's forward; in evaluation mode (collection) it also feeds the weight statistics.
 
         At the first acting step after a gradient phase a due resampling runs first, so a
         rollout is always collected and scored by one and the same mixture.
         """
-        if self.training:
-            return super().forward(obs, deterministic)
-        self.action_net.maybe_resample(self.optimizer)
+        if self.training:  # type: ignore[attr-defined]
+            return super().forward(*args, **kwargs)  # type: ignore[misc]
+        self.action_net.maybe_resample(self.optimizer)  # type: ignore[attr-defined]
         with self.action_net.tracking():
-            return super().forward(obs, deterministic)
+            return super().forward(*args, **kwargs)  # type: ignore[misc]
 
     def set_training_mode(self, mode: bool) -> None:
         """SB3's switch; entering a gradient phase arms the next collection-time resampling."""
         if mode:
             self.action_net.mark_gradient_phase()
-        super().set_training_mode(mode)
+        super().set_training_mode(mode)  # type: ignore[misc]
 
     def resample_particles(self) -> int:
         """Resample dead particles now (manual use, between gradient phases).
 
         :return: number of particles rewritten
         """
-        return self.action_net.resample_particles(self.optimizer).count
+        return self.action_net.resample_particles(self.optimizer).count  # type: ignore[attr-defined]
 
     def get_particles(self) -> tuple[th.Tensor, th.Tensor]:
         """Particle means and stds, each ``(m, n)`` (detached copies)."""
         return self.action_net.loc.detach().clone(), self.action_net.std.detach().clone()
+
+
+class PFPNActorCriticPolicy(PFPNOnPolicyMixin, ActorCriticPolicy):
+    """Actor-critic policy (PPO, A2C, TRPO) whose actor is a Particle Filtering Policy Network.
+
+    See :class:`PFPNOnPolicyMixin` for the arguments.
+    """
 
 
 class PFPNActorCriticCnnPolicy(PFPNActorCriticPolicy):

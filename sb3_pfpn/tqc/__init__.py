@@ -1,0 +1,1 @@
+"""PFPN policies for tqc."""
