@@ -7,7 +7,7 @@ from typing import Any
 from stable_baselines3.common.torch_layers import CombinedExtractor, NatureCNN
 from stable_baselines3.td3.policies import Actor, TD3Policy
 
-from sb3_pfpn.common.off_policy import PFPNOffPolicyMixin, PFPNDeterministicActorMixin
+from sb3_pfpn.common.off_policy import PFPNDeterministicActorMixin, PFPNOffPolicyMixin
 
 __all__ = ["PFPNTD3Actor", "PFPNTD3CnnPolicy", "PFPNTD3MultiInputPolicy", "PFPNTD3Policy"]
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from stable_baselines3.common.torch_layers import CombinedExtractor, NatureCNN
 from sb3_contrib.tqc.policies import Actor, TQCPolicy
+from stable_baselines3.common.torch_layers import CombinedExtractor, NatureCNN
 
 from sb3_pfpn.common.off_policy import PFPNOffPolicyMixin, PFPNSquashedActorMixin
 
