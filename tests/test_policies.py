@@ -160,3 +160,16 @@ def test_logger_callback_records_particle_statistics(tmp_path) -> None:
     last = dict(zip(header, rows[-1].split(","), strict=True))
     assert float(last["train/resampled_total"]) == 1.0
     assert 0.0 < float(last["train/weight_entropy"]) <= np.log(10) + 1e-6
+
+
+def test_a_kept_distribution_does_not_follow_parameter_updates() -> None:
+    """TRPO keeps the old distribution while it moves the parameters (``param.data = ...``)."""
+    policy = make_policy(spaces.Box(-1.0, 1.0, (2,)))
+    obs = th.randn(4, 5)
+    with th.no_grad():
+        old = policy.get_distribution(obs).distribution
+    loc_before = old.loc.clone()
+    policy.action_net.loc.data = policy.action_net.loc.data + 1.0
+    with th.no_grad():
+        policy.action_net.loc.add_(1.0)
+    assert th.equal(old.loc, loc_before)

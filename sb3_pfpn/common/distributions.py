@@ -46,7 +46,9 @@ class PFPNDistribution(Distribution):
         :param log_std: particle log-stds ``(m, n)``
         :return: self
         """
-        self.distribution = ParticleMixture(logits, loc, log_std.exp(), squash=self.squash)
+        # ``loc`` is a Parameter: clone it so that a kept distribution (TRPO's old policy) does not
+        # follow later in-place or ``.data`` updates of the particles. ``exp`` already copies.
+        self.distribution = ParticleMixture(logits, loc.clone(), log_std.exp(), squash=self.squash)
         return self
 
     def log_prob(self, actions: th.Tensor) -> th.Tensor:
