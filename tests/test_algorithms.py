@@ -22,7 +22,7 @@ from stable_baselines3 import DDPG, SAC, TD3
 from stable_baselines3.common.envs import FakeImageEnv, SimpleMultiObsEnv
 from stable_baselines3.common.noise import NormalActionNoise
 
-import sb3_pfpn  # noqa: F401
+import sb3_pfpn
 
 OFF_POLICY = [SAC, TD3, DDPG, TQC, CrossQ]
 ON_POLICY = [TRPO, RecurrentPPO]

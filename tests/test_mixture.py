@@ -132,3 +132,14 @@ def test_far_actions_are_finite_with_finite_gradients(squash: bool) -> None:
     for t in (logits, loc, scale):
         assert t.grad is not None and th.isfinite(t.grad).all()
     assert th.isfinite(logits.grad).all() and logits.grad.abs().sum() > 0
+
+
+def test_state_dependent_particles_sample_from_their_own_row() -> None:
+    """Batched ``loc``/``scale`` (not the PFPN case, but supported) pick from their own batch row."""
+    logits = th.zeros(3, 2, 4)
+    loc = th.arange(24, dtype=th.float32).view(3, 2, 4) * 10
+    dist = ParticleMixture(logits, loc, th.full((3, 2, 4), 1e-4))
+    samples = dist.sample(th.Size([50]))
+    assert samples.shape == (50, 3, 2)
+    nearest = (samples.unsqueeze(-1) - loc).abs().amin(-1)
+    assert nearest.max() < 1e-2

@@ -46,9 +46,9 @@ class PFPNDistribution(Distribution):
         :param log_std: particle log-stds ``(m, n)``
         :return: self
         """
-        # ``loc`` is a Parameter: clone it so that a kept distribution (TRPO's old policy) does not
+        # ``loc`` and ``log_std`` are Parameters: clone them so that a kept distribution (TRPO's old policy) does not
         # follow later in-place or ``.data`` updates of the particles. ``exp`` already copies.
-        self.distribution = ParticleMixture(logits, loc.clone(), log_std.exp(), squash=self.squash)
+        self.distribution = ParticleMixture(logits, loc.clone(), log_std.exp(), squash=self.squash, log_scale=log_std.clone())
         return self
 
     def log_prob(self, actions: th.Tensor) -> th.Tensor:

@@ -68,6 +68,7 @@ class ParticleMixture(Distribution):
     :param squash: apply ``tanh`` to every particle (support ``(-1, 1)^m``)
     :param validate_args: torch's argument validation (off by default: it costs
         time on the per-step action path)
+    :param log_scale: ``log(scale)`` when the caller has it (saves a ``log`` per call)
     """
 
     arg_constraints = {  # noqa: RUF012  (torch declares these as class attributes)
@@ -86,13 +87,16 @@ class ParticleMixture(Distribution):
         scale: th.Tensor,
         squash: bool = False,
         validate_args: bool | None = False,
+        log_scale: th.Tensor | None = None,
     ) -> None:
         if logits.dim() < 2:
             raise ValueError(f"logits must have shape (*batch, m, n), got {tuple(logits.shape)}")
         self.logits = logits
         self.loc = loc
         self.scale = scale
+        self.log_scale = th.log(scale) if log_scale is None else log_scale
         self.squash = squash
+        self._log_weights: th.Tensor | None = None
         self.n_particles = logits.shape[-1]
         batch_shape = logits.shape[:-2]
         event_shape = logits.shape[-2:-1]
@@ -108,8 +112,10 @@ class ParticleMixture(Distribution):
     # ----- weights -----------------------------------------------------------------
     @property
     def log_weights(self) -> th.Tensor:
-        """Normalised log-weights ``log w``, ``(*batch, m, n)``."""
-        return F.log_softmax(self.logits, dim=-1)
+        """Normalised log-weights ``log w``, ``(*batch, m, n)`` (computed once per distribution)."""
+        if self._log_weights is None:
+            self._log_weights = F.log_softmax(self.logits, dim=-1)
+        return self._log_weights
 
     @property
     def weights(self) -> th.Tensor:
@@ -132,8 +138,10 @@ class ParticleMixture(Distribution):
         :param x: points, ``(*batch, m)``
         :return: ``logsumexp_k(log w + log N(x; mu_k, sigma_k))``, ``(*batch, m)``
         """
-        component = log_normal_pdf(x.unsqueeze(-1), self.loc, self.scale)  # (*batch, m, n)
-        return th.logsumexp(self.log_weights + component, dim=-1)
+        z = (x.unsqueeze(-1) - self.loc) / self.scale  # (*batch, m, n)
+        # log w + log N(x; mu, sigma) = log w - log sigma - z^2 / 2 - log(2 pi) / 2
+        joint = th.addcmul(self.log_weights - self.log_scale, z, z, value=-0.5)
+        return th.logsumexp(joint, dim=-1) - _HALF_LOG_2PI
 
     def log_prob(self, value: th.Tensor) -> th.Tensor:
         """Exact log-density of an action vector.
@@ -162,16 +170,16 @@ class ParticleMixture(Distribution):
         return t.expand(self.logits.shape)
 
     def sample_indices(self, sample_shape: th.Size = _EMPTY) -> th.Tensor:
-        """Draw a particle index per dimension (Gumbel-max, an exact categorical draw).
+        """Draw a particle index per dimension (inverse-CDF draw, an exact categorical draw).
 
         :param sample_shape: leading sample shape
         :return: indices, ``(*sample_shape, *batch, m)``
         """
-        shape = th.Size(sample_shape) + self.logits.shape
         with th.no_grad():
-            u = th.rand(shape, dtype=self.logits.dtype, device=self.logits.device)
-            gumbel = -th.log(-th.log(u.clamp_min(th.finfo(u.dtype).tiny)))
-            return (self.logits.detach() + gumbel).argmax(dim=-1)
+            cdf = self.log_weights.detach().exp().cumsum(dim=-1)
+            u = th.rand(th.Size(sample_shape) + cdf.shape[:-1] + (1,), dtype=cdf.dtype, device=cdf.device)
+            # the count of cdf values below u; clamp guards the float round-off of cdf[-1] < 1
+            return (cdf < u).sum(dim=-1).clamp_max(self.n_particles - 1)
 
     def sample_pre_tanh(self, sample_shape: th.Size = _EMPTY) -> th.Tensor:
         """Draw the pre-tanh value: particle ``k ~ Cat(w)``, then ``mu_k + sigma_k * eps``.
@@ -180,11 +188,15 @@ class ParticleMixture(Distribution):
         :return: samples, ``(*sample_shape, *batch, m)``
         """
         with th.no_grad():
-            idx = self.sample_indices(sample_shape).unsqueeze(-1)
-            shape = idx.shape[:-1] + self.logits.shape[-1:]
-            loc = self._expanded(self.loc).expand(shape).gather(-1, idx).squeeze(-1)
-            scale = self._expanded(self.scale).expand(shape).gather(-1, idx).squeeze(-1)
-            return loc + scale * th.randn_like(loc)
+            idx = self.sample_indices(sample_shape)
+            if self.loc.dim() == 2 and self.scale.dim() == 2:  # state-independent particles (m, n)
+                dims = th.arange(idx.shape[-1], device=idx.device)
+                loc, scale = self.loc[dims, idx], self.scale[dims, idx]
+            else:
+                shape = (*idx.shape, self.n_particles)
+                loc = self.loc.expand(shape).gather(-1, idx.unsqueeze(-1)).squeeze(-1)
+                scale = self.scale.expand(shape).gather(-1, idx.unsqueeze(-1)).squeeze(-1)
+            return th.addcmul(loc, scale, th.randn_like(loc))
 
     def sample(self, sample_shape: th.Size = _EMPTY) -> th.Tensor:
         """Draw actions, ``(*sample_shape, *batch, m)`` (``tanh``-ed when squashed)."""

@@ -147,10 +147,9 @@ class ParticleHead(nn.Module):
         # Set when a gradient phase has run since the last collection began; a due
         # resampling waits for the next collection start.
         self.register_buffer("resample_pending", th.zeros((), dtype=th.bool))
-        self._tracking = False
-        self._log_resampled = 0
-        self._log_entropy_sum = 0.0
-        self._log_entropy_count = 0
+        # Plain (non-Module) state, kept in a dict: nn.Module.__setattr__ is slow on the per-step path.
+        self._flags = {"tracking": False}
+        self._log = {"resampled": 0, "entropy_sum": th.zeros(()), "states": th.zeros((), dtype=th.long)}
 
     # ----- forward and statistics ---------------------------------------------------
     def forward(self, latent: th.Tensor) -> th.Tensor:
@@ -160,7 +159,7 @@ class ParticleHead(nn.Module):
         :return: logits, ``(B, m, n)``
         """
         logits = self.logits_net(latent).view(-1, self.action_dim, self.n_particles)
-        if self._tracking:
+        if self._flags["tracking"]:
             self.update_statistics(logits)
         return logits
 
@@ -172,11 +171,11 @@ class ParticleHead(nn.Module):
     @contextlib.contextmanager
     def tracking(self) -> Iterator[None]:
         """Within this context every forward pass counts as acted states."""
-        self._tracking = True
+        self._flags["tracking"] = True
         try:
             yield
         finally:
-            self._tracking = False
+            self._flags["tracking"] = False
 
     @th.no_grad()
     def update_statistics(self, logits: th.Tensor) -> None:
@@ -184,13 +183,16 @@ class ParticleHead(nn.Module):
 
         :param logits: logits of the acted states, ``(B, m, n)``
         """
-        log_w = th.log_softmax(logits, dim=-1)
-        w = log_w.exp()
-        th.maximum(self.weight_max, w.amax(dim=0), out=self.weight_max)
-        self.weight_sum += w.sum(dim=0)
-        self.n_acted += w.shape[0]
-        self._log_entropy_sum += float(-(w * log_w).sum(dim=(-2, -1)).sum())
-        self._log_entropy_count += w.shape[0]
+        w = th.softmax(logits, dim=-1)
+        if w.shape[0] == 1:  # one env: skip the batch reductions
+            th.maximum(self.weight_max, w[0], out=self.weight_max)
+            self.weight_sum.add_(w[0])
+        else:
+            th.maximum(self.weight_max, w.amax(dim=0), out=self.weight_max)
+            self.weight_sum.add_(w.sum(dim=0))
+        self.n_acted.add_(w.shape[0])
+        self._log["entropy_sum"].add_(th.special.entr(w).sum())
+        self._log["states"].add_(w.shape[0])
 
     def reset_statistics(self) -> None:
         """Forget the weight statistics and the acted-state counter."""
@@ -211,14 +213,18 @@ class ParticleHead(nn.Module):
             call), ``resampled_total``, ``weight_entropy`` (mean over acted states, summed
             over dimensions; NaN if none)
         """
-        entropy = self._log_entropy_sum / self._log_entropy_count if self._log_entropy_count else float("nan")
+        log = self._log
+        states = int(log["states"])
+        entropy = float(log["entropy_sum"]) / states if states else float("nan")
         stats = {
             "dead_particles": float(self.dead_mask().sum()),
-            "resampled": float(self._log_resampled),
+            "resampled": float(log["resampled"]),
             "resampled_total": float(self.n_resampled),
             "weight_entropy": entropy,
         }
-        self._log_resampled, self._log_entropy_sum, self._log_entropy_count = 0, 0.0, 0
+        log["resampled"] = 0
+        log["entropy_sum"].zero_()
+        log["states"].zero_()
         return stats
 
     # ----- resampling ---------------------------------------------------------------
@@ -296,7 +302,7 @@ class ParticleHead(nn.Module):
             self._reset_moments(optimizer, plan)
         self.reset_statistics()
         self.n_resampled += plan.count
-        self._log_resampled += plan.count
+        self._log["resampled"] += plan.count
         return plan
 
     @th.no_grad()
