@@ -74,3 +74,37 @@ def test_unknown_kwargs_are_named_with_a_suggestion() -> None:
 def test_bad_resample_options() -> None:
     with pytest.raises(ValueError, match=r"resample_targets must be one of \('live', 'all'\)"):
         build(spaces.Box(-1.0, 1.0, (2,)), resample_targets="top3")
+
+
+@pytest.mark.parametrize("algo_name", ["SAC", "TQC"])  # the off-policy algorithms with a gSDE switch
+def test_off_policy_use_sde_is_rejected(algo_name: str) -> None:
+    import sb3_contrib
+    import stable_baselines3
+
+    algo = getattr(stable_baselines3, algo_name, None) or getattr(sb3_contrib, algo_name)
+    with pytest.raises(ValueError, match="use_sde=False"):
+        algo("PFPNMlpPolicy", "Pendulum-v1", use_sde=True)
+
+
+def test_squashed_policies_refuse_bad_spaces() -> None:
+    from sb3_pfpn.sac.policies import PFPNSACPolicy
+    from sb3_pfpn.td3.policies import PFPNTD3Policy
+
+    for cls in (PFPNSACPolicy, PFPNTD3Policy):
+        with pytest.raises(ValueError, match="not finite"):
+            cls(OBS, spaces.Box(-np.inf, np.inf, (2,)), lambda _: 3e-4)
+        with pytest.raises(TypeError, match=r"spaces\.Box"):
+            cls(OBS, spaces.Discrete(2), lambda _: 3e-4)
+
+
+def test_bad_temperature_and_kwargs_off_policy() -> None:
+    from stable_baselines3 import SAC, TD3
+
+    with pytest.raises(ValueError, match="temperature must be > 0"):
+        SAC("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=dict(temperature=0.0))
+    with pytest.raises(TypeError, match=r"'temperature'"):
+        TD3("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=dict(temperature=1.0))  # deterministic actor: no temperature
+    with pytest.raises(TypeError, match="Gaussian-only options"):
+        SAC("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=dict(log_std_init=-2))
+    with pytest.raises(TypeError, match=r"did you mean 'n_critics'"):
+        SAC("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=dict(n_critic=3))

@@ -173,3 +173,23 @@ def test_a_kept_distribution_does_not_follow_parameter_updates() -> None:
     with th.no_grad():
         policy.action_net.loc.add_(1.0)
     assert th.equal(old.loc, loc_before)
+
+
+def test_every_algorithm_gets_its_aliases() -> None:
+    from sb3_contrib import TQC, TRPO, CrossQ, RecurrentPPO
+    from stable_baselines3 import DDPG, SAC, TD3
+
+    expected = {
+        SAC: "sb3_pfpn.sac.policies",
+        TD3: "sb3_pfpn.td3.policies",
+        DDPG: "sb3_pfpn.td3.policies",
+        TQC: "sb3_pfpn.tqc.policies",
+        CrossQ: "sb3_pfpn.crossq.policies",
+        TRPO: "sb3_pfpn.common.policies",
+        RecurrentPPO: "sb3_pfpn.ppo_recurrent.policies",
+    }
+    for algo, module in expected.items():
+        assert algo.policy_aliases["PFPNMlpPolicy"].__module__ == module, algo
+        assert algo.policy_aliases["MlpPolicy"].__module__.startswith(("stable_baselines3", "sb3_contrib"))
+    assert RecurrentPPO.policy_aliases["PFPNMlpLstmPolicy"] is RecurrentPPO.policy_aliases["PFPNMlpPolicy"]
+    assert "PFPNCnnPolicy" not in CrossQ.policy_aliases  # CrossQ itself has no Cnn policy
