@@ -190,6 +190,7 @@ def test_every_algorithm_gets_its_aliases() -> None:
     }
     for algo, module in expected.items():
         assert algo.policy_aliases["PFPNMlpPolicy"].__module__ == module, algo
-        assert algo.policy_aliases["MlpPolicy"].__module__.startswith(("stable_baselines3", "sb3_contrib"))
+        originals = [v for k, v in algo.policy_aliases.items() if not k.startswith("PFPN")]
+        assert originals and all(v.__module__.startswith(("stable_baselines3", "sb3_contrib")) for v in originals)
     assert RecurrentPPO.policy_aliases["PFPNMlpLstmPolicy"] is RecurrentPPO.policy_aliases["PFPNMlpPolicy"]
     assert "PFPNCnnPolicy" not in CrossQ.policy_aliases  # CrossQ itself has no Cnn policy
