@@ -1,19 +1,21 @@
-"""PPO ``learn()`` throughput and ``predict()`` latency: SB3's Gaussian ``MlpPolicy`` vs ``PFPNMlpPolicy``.
+"""``learn()`` throughput and ``predict()`` latency: SB3's Gaussian ``MlpPolicy`` vs ``PFPNMlpPolicy``.
 
-BENCHMARKS.md §1 (cost). Every config runs the same PPO hyperparameters (the PFPN
-reference's Bullet settings, PFPN.md §6) in one process with ``torch.set_num_threads(1)``.
+BENCHMARKS.md §1 (cost). ``--algo`` picks PPO, SAC or TD3. Every config runs the same
+hyperparameters (the PFPN reference's Bullet settings) in one process with
+``torch.set_num_threads(1)``.
 Runs are alternated: round ``r`` runs every config once (Gaussian, PFPN n=10, 35, 100, ...),
 ``--repeats`` rounds in all, so slow drifts of the machine hit every config alike. A run is
 a fresh model (seed ``--seed + r``, the same for all configs of a round) that first learns
 ``--warmup`` steps untimed (one rollout and one update: allocations, first backward), then
 ``model.learn(--timesteps, reset_num_timesteps=False)`` is timed with ``time.perf_counter``.
 After it, ``predict()`` of one observation is timed ``--predict-calls`` times (deterministic
-and stochastic). Results: ``<out>/throughput_ppo_<env>.json`` (every raw timing, machine,
-versions, command) and ``<out>/throughput_ppo_<env>.md`` (table).
+and stochastic). Results: ``<out>/throughput_<algo>_<env>.json`` (every raw timing, machine,
+versions, command) and ``<out>/throughput_<algo>_<env>.md`` (table).
 
-Example::
+Examples::
 
     python scripts/bench_throughput.py --env HalfCheetahBulletEnv-v0 HumanoidBulletEnv-v0 --particles 10 35 100
+    python scripts/bench_throughput.py --algo sac --particles 10 --timesteps 1500 --warmup 400
 """
 
 from __future__ import annotations
@@ -36,7 +38,9 @@ import numpy as np
 import pybullet_envs_gymnasium  # noqa: F401  (registers the Bullet envs)
 import stable_baselines3
 import torch as th
-from stable_baselines3 import PPO
+from stable_baselines3 import PPO, SAC, TD3
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.noise import NormalActionNoise
 
 import sb3_pfpn
 
@@ -52,8 +56,23 @@ PPO_KWARGS: dict[str, Any] = {
     "clip_range": 0.2,
     "max_grad_norm": 1.0,
 }
-#: Network settings shared by every config; ``activation_fn`` is ``th.nn.ReLU``.
-NET_KWARGS: dict[str, Any] = {"net_arch": {"pi": [256, 256], "vf": [256, 256]}}
+#: SAC settings (the reference's Bullet SAC: batch 256, one gradient step per env step); buffer kept at 1e5.
+SAC_KWARGS: dict[str, Any] = {
+    "batch_size": 256,
+    "buffer_size": 100_000,
+    "learning_rate": 3e-4,
+    "learning_starts": 200,
+    "train_freq": 1,
+    "gradient_steps": 1,
+}
+#: TD3 settings: as SAC's, plus Gaussian action noise of std 0.1 (added in ``run_once``).
+TD3_KWARGS: dict[str, Any] = dict(SAC_KWARGS)
+#: algorithm name -> (class, hyperparameters, network settings); ``activation_fn`` is ``th.nn.ReLU``.
+ALGOS: dict[str, tuple[type[BaseAlgorithm], dict[str, Any], dict[str, Any]]] = {
+    "ppo": (PPO, PPO_KWARGS, {"net_arch": {"pi": [256, 256], "vf": [256, 256]}}),
+    "sac": (SAC, SAC_KWARGS, {"net_arch": [256, 256]}),
+    "td3": (TD3, TD3_KWARGS, {"net_arch": [256, 256]}),
+}
 
 
 @dataclass(frozen=True)
@@ -62,7 +81,7 @@ class Config:
 
     :param name: label in the tables (``gaussian``, ``pfpn10``, ...)
     :param policy: SB3 policy alias
-    :param policy_kwargs: extra policy arguments on top of :data:`NET_KWARGS`
+    :param policy_kwargs: extra policy arguments on top of the network settings in :data:`ALGOS`
     """
 
     name: str
@@ -99,7 +118,7 @@ def make_configs(particles: list[int]) -> list[Config]:
     return [Config("gaussian", "MlpPolicy")] + [Config(f"pfpn{n}", "PFPNMlpPolicy", {"n_particles": n}) for n in particles]
 
 
-def predict_latency_us(model: PPO, obs: np.ndarray, calls: int, deterministic: bool) -> list[float]:
+def predict_latency_us(model: BaseAlgorithm, obs: np.ndarray, calls: int, deterministic: bool) -> list[float]:
     """Wall time of ``model.predict(obs)`` for one observation, ``calls`` times, in microseconds."""
     for _ in range(20):  # warm-up
         model.predict(obs, deterministic=deterministic)
@@ -111,18 +130,28 @@ def predict_latency_us(model: PPO, obs: np.ndarray, calls: int, deterministic: b
     return times
 
 
-def run_once(env_id: str, config: Config, seed: int, timesteps: int, warmup: int, predict_calls: int) -> dict[str, Any]:
+def run_once(
+    algo: str, env_id: str, config: Config, seed: int, timesteps: int, warmup: int, predict_calls: int
+) -> dict[str, Any]:
     """One fresh model: untimed warm-up, timed ``learn(timesteps)``, then ``predict()`` latencies.
 
     :return: raw timings of the run
     """
     env = gym.make(env_id)
-    policy_kwargs = dict(NET_KWARGS, activation_fn=th.nn.ReLU, **config.policy_kwargs)
-    model = PPO(config.policy, env, policy_kwargs=policy_kwargs, seed=seed, verbose=0, device="cpu", **PPO_KWARGS)
+    algo_class, algo_kwargs, net_kwargs = ALGOS[algo]
+    policy_kwargs = dict(net_kwargs, activation_fn=th.nn.ReLU, **config.policy_kwargs)
+    extra: dict[str, Any] = {}
+    if algo == "td3":
+        m = env.action_space.shape[0]
+        extra["action_noise"] = NormalActionNoise(np.zeros(m), 0.1 * np.ones(m))
+    model = algo_class(
+        config.policy, env, policy_kwargs=policy_kwargs, seed=seed, verbose=0, device="cpu", **algo_kwargs, **extra
+    )
     start = time.perf_counter()
     model.learn(warmup)
     warmup_s = time.perf_counter() - start
     steps_before = model.num_timesteps
+    load_before = os.getloadavg()[0]
     wall, cpu = time.perf_counter(), time.process_time()
     model.learn(timesteps, reset_num_timesteps=False)
     learn_s, learn_cpu_s = time.perf_counter() - wall, time.process_time() - cpu
@@ -140,6 +169,9 @@ def run_once(env_id: str, config: Config, seed: int, timesteps: int, warmup: int
         "learn_s": learn_s,
         "learn_cpu_s": learn_cpu_s,
         "steps_per_s": steps / learn_s,
+        "steps_per_cpu_s": steps / learn_cpu_s,
+        # 1-min load average before the timed part (this run itself counts ~1): flags runs that shared the CPUs.
+        "loadavg_1min_before": load_before,
         "predict_det_median_us": statistics.median(det),
         "predict_stoch_median_us": statistics.median(sto),
         "predict_det_us": [round(t, 2) for t in det],
@@ -167,6 +199,7 @@ def summarize(runs: list[dict[str, Any]], configs: list[Config]) -> list[dict[st
                 "min_steps_per_s": min(sps),
                 "max_steps_per_s": max(sps),
                 "ratio_of_medians": statistics.median(sps) / base_median,
+                "median_steps_per_cpu_s": statistics.median(r["steps_per_cpu_s"] for r in rs),
                 "paired_ratio_min": min(paired),
                 "paired_ratio_max": max(paired),
                 "predict_det_median_us": statistics.median(t for r in rs for t in r["predict_det_us"]),
@@ -176,10 +209,12 @@ def summarize(runs: list[dict[str, Any]], configs: list[Config]) -> list[dict[st
     return rows
 
 
-def markdown(env_id: str, args: argparse.Namespace, info: dict[str, Any], rows: list[dict[str, Any]]) -> str:
+def markdown(
+    algo: str, env_id: str, args: argparse.Namespace, info: dict[str, Any], rows: list[dict[str, Any]], loads: list[float]
+) -> str:
     """The results table with the command, machine, versions and settings above it."""
     lines = [
-        f"# PPO throughput on {env_id}: Gaussian `MlpPolicy` vs `PFPNMlpPolicy`",
+        f"# {algo.upper()} throughput on {env_id}: Gaussian `MlpPolicy` vs `PFPNMlpPolicy`",
         "",
         f"- command: `{info['command']}`",
         f"- date: {info['date']}",
@@ -189,17 +224,20 @@ def markdown(env_id: str, args: argparse.Namespace, info: dict[str, Any], rows: 
         f"- protocol: {args.repeats} alternated rounds over the configs; each run a fresh model (seed {args.seed}+round), "
         f"{args.warmup} untimed warm-up steps, then `learn({args.timesteps})` timed; "
         f"`predict()` median over {args.predict_calls} calls x {args.repeats} runs, one observation",
-        f"- PPO: {PPO_KWARGS}, one env; policy: {NET_KWARGS}, activation ReLU, ortho_init",
+        f"- 1-min load average before the timed runs: {min(loads):.2f}-{max(loads):.2f} (about 1 = this process alone; "
+        "more = other work shared the 2 cores; steps per CPU-s is less sensitive to that)",
+        f"- {algo.upper()}: {ALGOS[algo][1]}, one env; policy: {ALGOS[algo][2]}, activation ReLU"
+        + (", Gaussian action noise std 0.1" if algo == "td3" else ""),
         "",
         "| config | n_particles | steps/s median | steps/s min-max | PFPN/Gaussian (ratio of medians) "
-        "| paired per-round ratio min-max | predict µs (det.) | predict µs (stoch.) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| paired per-round ratio min-max | steps per CPU-s median | predict µs (det.) | predict µs (stoch.) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         lines.append(
             f"| {row['config']} | {row['n_particles'] or '-'} | {row['median_steps_per_s']:.0f} "
             f"| {row['min_steps_per_s']:.0f}-{row['max_steps_per_s']:.0f} | {row['ratio_of_medians']:.2f} "
-            f"| {row['paired_ratio_min']:.2f}-{row['paired_ratio_max']:.2f} "
+            f"| {row['paired_ratio_min']:.2f}-{row['paired_ratio_max']:.2f} | {row['median_steps_per_cpu_s']:.0f} "
             f"| {row['predict_det_median_us']:.0f} | {row['predict_stoch_median_us']:.0f} |"
         )
     lines += ["", "Raw timings: the JSON file of the same name.", ""]
@@ -212,20 +250,22 @@ def bench_env(env_id: str, args: argparse.Namespace) -> None:
     runs = []
     for rnd in range(args.repeats):
         for config in configs:
-            run = run_once(env_id, config, args.seed + rnd, args.timesteps, args.warmup, args.predict_calls)
+            run = run_once(args.algo, env_id, config, args.seed + rnd, args.timesteps, args.warmup, args.predict_calls)
             run["round"] = rnd
             runs.append(run)
             print(
                 f"[{env_id}] round {rnd + 1}/{args.repeats} {config.name:>9}: {run['steps_per_s']:7.1f} steps/s "
                 f"({run['steps']} steps in {run['learn_s']:.1f} s, cpu {run['learn_cpu_s']:.1f} s), "
-                f"predict {run['predict_det_median_us']:.0f} µs",
+                f"predict {run['predict_det_median_us']:.0f} µs, load {run['loadavg_1min_before']:.2f}",
                 flush=True,
             )
     rows = summarize(runs, configs)
     info = machine_info()
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    settings = dict(vars(args), ppo_kwargs=PPO_KWARGS, net_kwargs=NET_KWARGS, activation_fn="ReLU", torch_num_threads=1)
+    settings = dict(
+        vars(args), algo_kwargs=ALGOS[args.algo][1], net_kwargs=ALGOS[args.algo][2], activation_fn="ReLU", torch_num_threads=1
+    )
     data = {
         "env": env_id,
         "machine": info,
@@ -234,15 +274,17 @@ def bench_env(env_id: str, args: argparse.Namespace) -> None:
         "summary": rows,
         "runs": runs,
     }
-    (out / f"throughput_ppo_{env_id}.json").write_text(json.dumps(data, indent=1), encoding="utf-8")
-    table = markdown(env_id, args, info, rows)
-    (out / f"throughput_ppo_{env_id}.md").write_text(table, encoding="utf-8")
+    stem = f"throughput_{args.algo}_{env_id}"
+    (out / f"{stem}.json").write_text(json.dumps(data, indent=1), encoding="utf-8")
+    table = markdown(args.algo, env_id, args, info, rows, [r["loadavg_1min_before"] for r in runs])
+    (out / f"{stem}.md").write_text(table, encoding="utf-8")
     print(table)
 
 
 def parse_args() -> argparse.Namespace:
     """Command-line flags."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algo", choices=sorted(ALGOS), default="ppo", help="algorithm")
     parser.add_argument(
         "--env", nargs="+", default=["HalfCheetahBulletEnv-v0"], help="env ids, benchmarked one after the other"
     )

@@ -1,4 +1,7 @@
-"""Short PPO learning comparison: SB3's Gaussian ``MlpPolicy`` vs ``PFPNMlpPolicy`` (BENCHMARKS.md §2, quick tier).
+"""Short learning comparison: SB3's Gaussian ``MlpPolicy`` vs ``PFPNMlpPolicy`` (BENCHMARKS.md §2, quick tier).
+
+``--algo ppo`` (default) or ``--algo sac``; SAC uses rl-baselines3-zoo's Pendulum-v1 SAC settings
+(:data:`SAC_KWARGS`: one env, no normalisation, lr 1e-3, SB3 defaults otherwise).
 
 Every (policy, seed) is one independent job; ``--workers`` jobs run in parallel processes,
 each with ``torch.set_num_threads(1)``. The hyperparameters (:data:`PPO_KWARGS`, the same for
@@ -37,7 +40,8 @@ import matplotlib
 import numpy as np
 import torch as th
 from bench_throughput import machine_info
-from stable_baselines3 import PPO
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -62,8 +66,15 @@ PPO_KWARGS: dict[str, Any] = {
     "ent_coef": 0.0,
     "use_sde": False,
 }
+#: SAC settings, identical for every policy (zoo Pendulum-v1 SAC).
+SAC_KWARGS: dict[str, Any] = {"learning_rate": 1e-3}
 #: ``VecNormalize`` settings of the training envs (``gamma`` as PPO's).
 NORM_KWARGS: dict[str, Any] = {"norm_obs": True, "norm_reward": True, "gamma": 0.9}
+#: ``--algo`` -> (class, hyperparameters, number of envs, VecNormalize on or off).
+ALGOS: dict[str, tuple[type[BaseAlgorithm], dict[str, Any], int, bool]] = {
+    "ppo": (PPO, PPO_KWARGS, N_ENVS, True),
+    "sac": (SAC, SAC_KWARGS, 1, False),
+}
 #: ``--policies`` name -> SB3 policy alias; ``pfpn`` also gets ``n_particles``.
 POLICIES: dict[str, str] = {"gaussian": "MlpPolicy", "pfpn": "PFPNMlpPolicy"}
 
@@ -76,7 +87,7 @@ class PeriodicEval(BaseCallback):
     :param n_episodes: episodes per evaluation
     """
 
-    def __init__(self, eval_env: VecNormalize, eval_freq: int, n_episodes: int) -> None:
+    def __init__(self, eval_env: Any, eval_freq: int, n_episodes: int) -> None:
         super().__init__()
         self.eval_env, self.eval_freq, self.n_episodes = eval_env, eval_freq, n_episodes
         self.next_eval = 0
@@ -119,17 +130,21 @@ def policy_label(policy: str, n_particles: int) -> str:
 
 
 def run_job(
-    env_id: str, policy: str, n_particles: int, seed: int, timesteps: int, eval_freq: int, eval_episodes: int
+    algo: str, env_id: str, policy: str, n_particles: int, seed: int, timesteps: int, eval_freq: int, eval_episodes: int
 ) -> dict[str, Any]:
-    """Train one PPO model with periodic evaluation (runs in a worker process).
+    """Train one model with periodic evaluation (runs in a worker process).
 
     :return: the run's record (one JSON line)
     """
     th.set_num_threads(1)
-    env = VecNormalize(make_vec_env(env_id, n_envs=N_ENVS, seed=seed), **NORM_KWARGS)
-    eval_env = VecNormalize(make_vec_env(env_id, n_envs=1, seed=seed + 10_000), training=False, norm_reward=False)
+    algo_class, algo_kwargs, n_envs, normalize = ALGOS[algo]
+    env = make_vec_env(env_id, n_envs=n_envs, seed=seed)
+    eval_env = make_vec_env(env_id, n_envs=1, seed=seed + 10_000)
+    if normalize:
+        env = VecNormalize(env, **NORM_KWARGS)
+        eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
     policy_kwargs = {"n_particles": n_particles} if policy == "pfpn" else {}
-    model = PPO(POLICIES[policy], env, policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0, **PPO_KWARGS)
+    model = algo_class(POLICIES[policy], env, policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0, **algo_kwargs)
     callback = PeriodicEval(eval_env, eval_freq, eval_episodes)
     start = time.perf_counter()
     model.learn(timesteps, callback=callback)
@@ -141,9 +156,10 @@ def run_job(
         "policy_kwargs": policy_kwargs,
         "seed": seed,
         "timesteps": timesteps,
-        "n_envs": N_ENVS,
-        "ppo_kwargs": PPO_KWARGS,
-        "vecnormalize": NORM_KWARGS,
+        "algo": algo,
+        "n_envs": n_envs,
+        "algo_kwargs": algo_kwargs,
+        "vecnormalize": NORM_KWARGS if normalize else None,
         "eval_freq": eval_freq,
         "eval_episodes": eval_episodes,
         "curve": callback.curve,
@@ -187,8 +203,19 @@ def summarize(runs: list[dict[str, Any]], labels: list[str]) -> list[dict[str, A
 def write_markdown(path: Path, env_id: str, args: argparse.Namespace, rows: list[dict[str, Any]]) -> None:
     """The learning table, with command, date, machine, versions and hyperparameters."""
     info = machine_info()
+    _, algo_kwargs, n_envs, _ = ALGOS[args.algo]
+    if args.algo == "ppo":
+        setup = (
+            f"PPO ({args.timesteps} steps, {n_envs} envs via make_vec_env, VecNormalize {NORM_KWARGS}): {algo_kwargs}; "
+            "SB3 default network ([64, 64] tanh, separate pi/vf, ortho_init); PFPN adds only n_particles"
+        )
+    else:
+        setup = (
+            f"{args.algo.upper()} ({args.timesteps} steps, {n_envs} env, no normalisation): {algo_kwargs}, SB3 defaults "
+            "otherwise (network [256, 256] ReLU); PFPN adds only n_particles"
+        )
     lines = [
-        f"# PPO learning on {env_id}: Gaussian `MlpPolicy` vs `PFPNMlpPolicy`",
+        f"# {args.algo.upper()} learning on {env_id}: Gaussian `MlpPolicy` vs `PFPNMlpPolicy`",
         "",
         f"- command (last): `{info['command']}`",
         f"- date (table written): {info['date']}; each run's own date, machine and versions are in the JSONL file",
@@ -196,10 +223,9 @@ def write_markdown(path: Path, env_id: str, args: argparse.Namespace, rows: list
         f"{args.workers} runs in parallel, torch.set_num_threads(1) each",
         f"- versions: python {info['python']}, torch {info['torch']}, stable-baselines3 {info['stable_baselines3']}, "
         f"gymnasium {info['gymnasium']}, sb3_pfpn {info['sb3_pfpn']}",
-        f"- PPO ({args.timesteps} steps, {N_ENVS} envs via make_vec_env, VecNormalize {NORM_KWARGS}): {PPO_KWARGS}; "
-        "SB3 default network ([64, 64] tanh, separate pi/vf, ortho_init); PFPN adds only n_particles",
-        f"- eval: deterministic policy, separate env with the training VecNormalize stats (training=False, "
-        f"norm_reward=False), {args.eval_episodes} episodes at step 0 and every {args.eval_freq} steps; "
+        f"- {setup}",
+        "- eval: deterministic policy, separate env (with the training VecNormalize stats, training=False, "
+        f"norm_reward=False, when normalised), {args.eval_episodes} episodes at step 0 and every {args.eval_freq} steps; "
         "final = last evaluation; AUC = trapezoidal area under the mean-return curve / timesteps",
         "",
         "| policy | seeds | final return median | final return min-max | mean AUC | per-seed final | wall s/run (median) |",
@@ -215,7 +241,7 @@ def write_markdown(path: Path, env_id: str, args: argparse.Namespace, rows: list
     path.write_text("\n".join(lines), encoding="utf-8")
 
 
-def plot(path: Path, env_id: str, runs: list[dict[str, Any]], labels: list[str]) -> None:
+def plot(path: Path, algo: str, env_id: str, runs: list[dict[str, Any]], labels: list[str]) -> None:
     """Median across seeds of the mean eval return, min–max shaded, one line per policy."""
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
     for label in labels:
@@ -228,7 +254,7 @@ def plot(path: Path, env_id: str, runs: list[dict[str, Any]], labels: list[str])
         ax.fill_between(x, y.min(axis=0), y.max(axis=0), color=line.get_color(), alpha=0.2)
     ax.set_xlabel("environment steps")
     ax.set_ylabel("deterministic eval return (mean of episodes)")
-    ax.set_title(f"PPO on {env_id}: median across seeds, min-max shaded")
+    ax.set_title(f"{algo.upper()} on {env_id}: median across seeds, min-max shaded")
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
@@ -239,6 +265,7 @@ def plot(path: Path, env_id: str, runs: list[dict[str, Any]], labels: list[str])
 def parse_args() -> argparse.Namespace:
     """Command-line flags."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algo", choices=sorted(ALGOS), default="ppo", help="algorithm")
     parser.add_argument("--env", default="Pendulum-v1", help="gymnasium env id")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="training seeds")
     parser.add_argument("--timesteps", type=int, default=100_000, help="training steps per run")
@@ -256,7 +283,8 @@ def main() -> None:
     args = parse_args()
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    jsonl = out / f"learning_ppo_{args.env}.jsonl"
+    stem = f"learning_{args.algo}_{args.env}"
+    jsonl = out / f"{stem}.jsonl"
     labels = [policy_label(p, args.n_particles) for p in args.policies]
     done = {(r["policy"], r["seed"], r["timesteps"]) for r in load_runs(jsonl)}
     jobs = [
@@ -265,7 +293,9 @@ def main() -> None:
     print(f"{len(jobs)} jobs to run, {len(args.seeds) * len(args.policies) - len(jobs)} already in {jsonl}", flush=True)
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         futures = {
-            pool.submit(run_job, args.env, p, args.n_particles, s, args.timesteps, args.eval_freq, args.eval_episodes): (p, s)
+            pool.submit(
+                run_job, args.algo, args.env, p, args.n_particles, s, args.timesteps, args.eval_freq, args.eval_episodes
+            ): (p, s)
             for p, s in jobs
         }
         for future in as_completed(futures):
@@ -280,9 +310,9 @@ def main() -> None:
     # Every seed in the file counts (reruns add up); curves must share the evaluation grid.
     runs = [r for r in load_runs(jsonl) if r["timesteps"] == args.timesteps and r["eval_freq"] == args.eval_freq]
     rows = summarize(runs, labels)
-    write_markdown(out / f"learning_ppo_{args.env}.md", args.env, args, rows)
-    plot(out / f"learning_ppo_{args.env}.png", args.env, runs, labels)
-    print((out / f"learning_ppo_{args.env}.md").read_text(encoding="utf-8"))
+    write_markdown(out / f"{stem}.md", args.env, args, rows)
+    plot(out / f"{stem}.png", args.algo, args.env, runs, labels)
+    print((out / f"{stem}.md").read_text(encoding="utf-8"))
 
 
 if __name__ == "__main__":
