@@ -20,11 +20,11 @@ def leaves(seed: int = 0) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
 
 
 def replay_noise(seed: int) -> tuple[th.Tensor, th.Tensor]:
-    """The noise rsample draws, in its order: Gumbel uniforms, then the particles' eps."""
+    """The noise rsample draws, in its order: Gumbel noise -log(-log U), then the particles' eps."""
     th.manual_seed(seed)
-    u = th.rand(B, M, N, dtype=th.float64)
+    gumbel = -(-th.rand(B, M, N, dtype=th.float64).log()).log()
     eps = th.randn(B, M, N, dtype=th.float64)
-    return -th.log(-th.log(u)), eps
+    return gumbel, eps
 
 
 def test_forward_is_the_tanh_of_the_selected_particle_sample() -> None:
@@ -34,7 +34,7 @@ def test_forward_is_the_tanh_of_the_selected_particle_sample() -> None:
     action, pre_tanh = dist.rsample_with_pre_tanh()
     gumbel, eps = replay_noise(5)
     k = (logits + gumbel).argmax(-1, keepdim=True)
-    x_sel = (loc + log_std.exp() * eps).gather(-1, k).squeeze(-1)
+    x_sel = th.addcmul(loc, log_std.exp(), eps).gather(-1, k).squeeze(-1)
     assert th.equal(action.detach(), th.tanh(x_sel).detach())
     th.testing.assert_close(pre_tanh.detach(), x_sel.detach(), rtol=0, atol=1e-12)
     assert action.abs().max() <= 1.0
@@ -89,6 +89,22 @@ def test_samples_are_exact_categorical_draws() -> None:
     a = dist.rsample().squeeze(-1)
     freq = th.stack([((a - v).abs() < 0.1).float().mean() for v in loc[0]])
     th.testing.assert_close(freq, F.softmax(logits[0, 0], -1), atol=0.012, rtol=0)
+
+
+def test_no_grad_draws_follow_the_same_law() -> None:
+    """Without autograd the relaxation is skipped (a plain draw); the law is the same."""
+    logits = th.tensor([[[2.0, 0.0, -1.0, 0.5]]]).expand(20_000, 1, 4).contiguous().requires_grad_(True)
+    loc = th.tensor([[-3.0, -1.0, 1.0, 3.0]])
+    dist = ParticleMixture(logits, loc, th.full((1, 4), 1e-3))
+    th.manual_seed(0)
+    with_grad = dist.rsample_with_pre_tanh()[0].detach().squeeze(-1)
+    with th.no_grad():
+        without = dist.rsample_with_pre_tanh()[0].squeeze(-1)
+    assert not without.requires_grad
+    for v in loc[0]:
+        th.testing.assert_close(
+            ((with_grad - v).abs() < 0.1).float().mean(), ((without - v).abs() < 0.1).float().mean(), atol=0.015, rtol=0
+        )
 
 
 def test_temperature_changes_only_the_gradient_sharpness() -> None:

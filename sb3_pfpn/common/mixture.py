@@ -23,11 +23,40 @@ import torch as th
 import torch.nn.functional as F
 from torch.distributions import Distribution, constraints, register_kl
 
-__all__ = ["ParticleMixture", "kl_particle_mixtures", "log_normal_pdf", "tanh_log_det_jacobian"]
+__all__ = ["ParticleMixture", "kl_particle_mixtures", "log_normal_pdf", "log_softmax", "softmax", "tanh_log_det_jacobian"]
 
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 _LOG_2 = math.log(2.0)
 _EMPTY = th.Size()
+
+
+#: From this many elements on, the softmaxes over the (short) particle axis are written out:
+#: torch's CPU kernels are ~4x slower than plain ops for a last dimension of ~10.
+_MANUAL_SOFTMAX_NUMEL = 2048
+
+
+def log_softmax(x: th.Tensor) -> th.Tensor:
+    """``log_softmax`` over the last (particle) axis, fast for short axes and large batches.
+
+    :param x: logits, ``(..., n)``
+    :return: normalised log-weights, same shape
+    """
+    if x.numel() < _MANUAL_SOFTMAX_NUMEL:
+        return F.log_softmax(x, dim=-1)
+    z = x - x.detach().amax(dim=-1, keepdim=True)  # the shift does not change the value or the gradient
+    return z - z.exp().sum(dim=-1, keepdim=True).log()
+
+
+def softmax(x: th.Tensor) -> th.Tensor:
+    """``softmax`` over the last (particle) axis, fast for short axes and large batches.
+
+    :param x: logits, ``(..., n)``
+    :return: weights, same shape
+    """
+    if x.numel() < _MANUAL_SOFTMAX_NUMEL:
+        return F.softmax(x, dim=-1)
+    e = (x - x.detach().amax(dim=-1, keepdim=True)).exp()
+    return e / e.sum(dim=-1, keepdim=True)
 
 
 def log_normal_pdf(value: th.Tensor, loc: th.Tensor, scale: th.Tensor) -> th.Tensor:
@@ -114,13 +143,13 @@ class ParticleMixture(Distribution):
     def log_weights(self) -> th.Tensor:
         """Normalised log-weights ``log w``, ``(*batch, m, n)`` (computed once per distribution)."""
         if self._log_weights is None:
-            self._log_weights = F.log_softmax(self.logits, dim=-1)
+            self._log_weights = log_softmax(self.logits)
         return self._log_weights
 
     @property
     def weights(self) -> th.Tensor:
         """Weights ``w = softmax(logits)``, ``(*batch, m, n)``."""
-        return F.softmax(self.logits, dim=-1)
+        return self.log_weights.exp()
 
     def weight_entropy(self) -> th.Tensor:
         """Categorical entropy of the weights summed over dimensions, ``(*batch,)``.
@@ -223,21 +252,27 @@ class ParticleMixture(Distribution):
         """
         if temperature <= 0:
             raise ValueError(f"temperature must be > 0, got {temperature}")
+        if not (th.is_grad_enabled() and self.logits.requires_grad):
+            # no gradient wanted (e.g. SAC's target computation): a plain draw, no relaxation
+            x = self.sample_pre_tanh(sample_shape)
+            return (th.tanh(x) if self.squash else x), x
         shape = th.Size(sample_shape) + self.logits.shape
-        u = th.rand(shape, dtype=self.logits.dtype, device=self.logits.device)
-        gumbel = -th.log(-th.log(u.clamp_min(th.finfo(u.dtype).tiny)))
-        y = th.softmax((self.logits + gumbel) / temperature, dim=-1)
-        h = F.one_hot(y.argmax(dim=-1), self.n_particles).to(y.dtype)
-        x_all = self._expanded(self.loc) + self._expanded(self.scale) * th.randn(shape, dtype=y.dtype, device=y.device)
-        f_all = th.tanh(x_all) if self.squash else x_all
-        # forward: the selected particle; backward to the logits: the soft mixture
-        soft = ((y - y.detach()) * f_all.detach()).sum(dim=-1)
-        action = (h * f_all).sum(dim=-1) + soft
-        x = (h * x_all).sum(dim=-1)
+        dtype, device = self.logits.dtype, self.logits.device
+        # Gumbel noise -log(-log U); the argmax of logits + g is an exact categorical draw
+        u = th.rand(shape, dtype=dtype, device=device).clamp_min_(th.finfo(dtype).tiny)
+        scores = self.logits - (-u.log()).log()
+        k = scores.argmax(dim=-1, keepdim=True)
+        x_all = th.addcmul(self._expanded(self.loc), self._expanded(self.scale), th.randn(shape, dtype=dtype, device=device))
+        x = x_all.gather(-1, k).squeeze(-1)  # the selected particle's sample: d a / d x_k = h_k f'(x_k)
+        action = th.tanh(x) if self.squash else x
+        # backward to the logits: the soft mixture sum_k y_k f(x_k); its forward value is removed
+        y = softmax(scores / temperature)
+        f_all = (th.tanh(x_all) if self.squash else x_all).detach()
+        soft = (y * f_all).sum(dim=-1)
+        soft = soft - soft.detach()
         # the gradient of x is that of atanh(a): d x / d a = 1 / (1 - a^2) (1 when unsquashed)
         jacobian = (1.0 - action.detach() ** 2).clamp_min(1e-6) if self.squash else 1.0
-        x = x + soft / jacobian
-        return action, x
+        return action + soft, x + soft / jacobian
 
     def rsample(self, sample_shape: th.Size = _EMPTY) -> th.Tensor:
         """Reparameterised actions at temperature 1, see :meth:`rsample_with_pre_tanh`."""
