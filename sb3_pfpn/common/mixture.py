@@ -286,11 +286,13 @@ class ParticleMixture(Distribution):
 
         :return: actions, ``(*batch, m)``
         """
-        w = self.weights
-        h = F.one_hot(w.argmax(dim=-1), self.n_particles).to(w.dtype)
+        if not (th.is_grad_enabled() and (self.logits.requires_grad or self.loc.requires_grad)):
+            return self.mode  # no gradient wanted (acting, TD3's target actor)
         loc = self._expanded(self.loc)
-        f = th.tanh(loc) if self.squash else loc
-        return (h * f).sum(dim=-1) + ((w - w.detach()) * f.detach()).sum(dim=-1)
+        f = th.tanh(loc) if self.squash else loc  # (*batch, m, n)
+        selected = f.gather(-1, self.mode_indices().unsqueeze(-1)).squeeze(-1)
+        soft = (self.weights * f.detach()).sum(dim=-1)
+        return selected + (soft - soft.detach())
 
     # ----- summaries ---------------------------------------------------------------
     def mode_indices(self) -> th.Tensor:
