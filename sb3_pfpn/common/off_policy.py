@@ -150,12 +150,16 @@ class PFPNOffPolicyMixin:
     actor_class: ClassVar[type[BasePolicy]]
     #: Whether the actor is deterministic (TD3/DDPG): no temperature, fixed stds.
     deterministic_actor: ClassVar[bool] = False
+    #: Features extractor used when the caller gives none (``NatureCNN`` for the Cnn variants, ...).
+    default_features_extractor: ClassVar[type | None] = None
     actor: Any
     particle_options: ParticleOptions
 
     def __init__(
         self, observation_space: spaces.Space, action_space: spaces.Space, lr_schedule: Schedule, **kwargs: Any
     ) -> None:
+        if self.default_features_extractor is not None:
+            kwargs.setdefault("features_extractor_class", self.default_features_extractor)
         extra: tuple[str, ...] = () if self.deterministic_actor else ("temperature",)
         temperature = kwargs.pop("temperature", 1.0) if not self.deterministic_actor else None
         if self.deterministic_actor:

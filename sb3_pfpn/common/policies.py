@@ -54,6 +54,8 @@ class PFPNOnPolicyMixin:
 
     #: The SB3 policy class this mixin extends (its constructor arguments are accepted).
     sb3_policy: ClassVar[type[ActorCriticPolicy]] = ActorCriticPolicy
+    #: Features extractor used when the caller gives none (``NatureCNN`` for the Cnn variants, ...).
+    default_features_extractor: ClassVar[type | None] = None
     action_net: ParticleHead
     action_dist: PFPNDistribution
     particle_options: ParticleOptions
@@ -66,6 +68,8 @@ class PFPNOnPolicyMixin:
         action_range: tuple[Any, Any] | None = None,
         **kwargs: Any,
     ) -> None:
+        if self.default_features_extractor is not None:
+            kwargs.setdefault("features_extractor_class", self.default_features_extractor)
         options, kwargs = split_policy_kwargs(kwargs, self.sb3_policy, type(self).__name__, extra=("action_range",))
         low, high = check_box_space(action_space, action_range)
         # Plain attributes may be set before nn.Module.__init__; _build (called by the
@@ -161,24 +165,12 @@ class PFPNActorCriticPolicy(PFPNOnPolicyMixin, ActorCriticPolicy):
 
 
 class PFPNActorCriticCnnPolicy(PFPNActorCriticPolicy):
-    """:class:`PFPNActorCriticPolicy` with SB3's ``NatureCNN`` features extractor (image observations).
+    """:class:`PFPNActorCriticPolicy` with SB3's ``NatureCNN`` features extractor by default (images)."""
 
-    :param args: as :class:`PFPNActorCriticPolicy`
-    :param features_extractor_class: features extractor, ``NatureCNN`` by default
-    :param kwargs: as :class:`PFPNActorCriticPolicy`
-    """
-
-    def __init__(self, *args: Any, features_extractor_class: type = NatureCNN, **kwargs: Any) -> None:
-        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+    default_features_extractor = NatureCNN
 
 
 class PFPNMultiInputActorCriticPolicy(PFPNActorCriticPolicy):
-    """:class:`PFPNActorCriticPolicy` with SB3's ``CombinedExtractor`` (dict observations).
+    """:class:`PFPNActorCriticPolicy` with SB3's ``CombinedExtractor`` by default (dict observations)."""
 
-    :param args: as :class:`PFPNActorCriticPolicy`
-    :param features_extractor_class: features extractor, ``CombinedExtractor`` by default
-    :param kwargs: as :class:`PFPNActorCriticPolicy`
-    """
-
-    def __init__(self, *args: Any, features_extractor_class: type = CombinedExtractor, **kwargs: Any) -> None:
-        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+    default_features_extractor = CombinedExtractor

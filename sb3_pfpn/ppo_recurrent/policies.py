@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
 from stable_baselines3.common.torch_layers import CombinedExtractor, NatureCNN
 
@@ -23,24 +21,12 @@ class PFPNRecurrentActorCriticPolicy(PFPNOnPolicyMixin, RecurrentActorCriticPoli
 
 
 class PFPNRecurrentActorCriticCnnPolicy(PFPNRecurrentActorCriticPolicy):
-    """:class:`PFPNRecurrentActorCriticPolicy` with ``NatureCNN`` (image observations).
+    """:class:`PFPNRecurrentActorCriticPolicy` with ``NatureCNN`` by default (image observations)."""
 
-    :param args: as :class:`PFPNRecurrentActorCriticPolicy`
-    :param features_extractor_class: ``NatureCNN`` by default
-    :param kwargs: as :class:`PFPNRecurrentActorCriticPolicy`
-    """
-
-    def __init__(self, *args: Any, features_extractor_class: type = NatureCNN, **kwargs: Any) -> None:
-        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+    default_features_extractor = NatureCNN
 
 
 class PFPNRecurrentMultiInputActorCriticPolicy(PFPNRecurrentActorCriticPolicy):
-    """:class:`PFPNRecurrentActorCriticPolicy` with ``CombinedExtractor`` (dict observations).
+    """:class:`PFPNRecurrentActorCriticPolicy` with ``CombinedExtractor`` by default (dict observations)."""
 
-    :param args: as :class:`PFPNRecurrentActorCriticPolicy`
-    :param features_extractor_class: ``CombinedExtractor`` by default
-    :param kwargs: as :class:`PFPNRecurrentActorCriticPolicy`
-    """
-
-    def __init__(self, *args: Any, features_extractor_class: type = CombinedExtractor, **kwargs: Any) -> None:
-        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+    default_features_extractor = CombinedExtractor

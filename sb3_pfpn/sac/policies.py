@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from stable_baselines3.common.torch_layers import CombinedExtractor, NatureCNN
 from stable_baselines3.sac.policies import Actor, SACPolicy
 
@@ -24,24 +22,12 @@ class PFPNSACPolicy(PFPNOffPolicyMixin, SACPolicy):
 
 
 class PFPNSACCnnPolicy(PFPNSACPolicy):
-    """:class:`PFPNSACPolicy` with ``NatureCNN`` (image observations).
+    """:class:`PFPNSACPolicy` with ``NatureCNN`` by default (image observations)."""
 
-    :param args: as :class:`PFPNSACPolicy`
-    :param features_extractor_class: ``NatureCNN`` by default
-    :param kwargs: as :class:`PFPNSACPolicy`
-    """
-
-    def __init__(self, *args: Any, features_extractor_class: type = NatureCNN, **kwargs: Any) -> None:
-        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+    default_features_extractor = NatureCNN
 
 
 class PFPNSACMultiInputPolicy(PFPNSACPolicy):
-    """:class:`PFPNSACPolicy` with ``CombinedExtractor`` (dict observations).
+    """:class:`PFPNSACPolicy` with ``CombinedExtractor`` by default (dict observations)."""
 
-    :param args: as :class:`PFPNSACPolicy`
-    :param features_extractor_class: ``CombinedExtractor`` by default
-    :param kwargs: as :class:`PFPNSACPolicy`
-    """
-
-    def __init__(self, *args: Any, features_extractor_class: type = CombinedExtractor, **kwargs: Any) -> None:
-        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+    default_features_extractor = CombinedExtractor

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from stable_baselines3.common.torch_layers import CombinedExtractor, NatureCNN
 from stable_baselines3.td3.policies import Actor, TD3Policy
 
@@ -25,24 +23,12 @@ class PFPNTD3Policy(PFPNOffPolicyMixin, TD3Policy):
 
 
 class PFPNTD3CnnPolicy(PFPNTD3Policy):
-    """:class:`PFPNTD3Policy` with ``NatureCNN`` (image observations).
+    """:class:`PFPNTD3Policy` with ``NatureCNN`` by default (image observations)."""
 
-    :param args: as :class:`PFPNTD3Policy`
-    :param features_extractor_class: ``NatureCNN`` by default
-    :param kwargs: as :class:`PFPNTD3Policy`
-    """
-
-    def __init__(self, *args: Any, features_extractor_class: type = NatureCNN, **kwargs: Any) -> None:
-        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+    default_features_extractor = NatureCNN
 
 
 class PFPNTD3MultiInputPolicy(PFPNTD3Policy):
-    """:class:`PFPNTD3Policy` with ``CombinedExtractor`` (dict observations).
+    """:class:`PFPNTD3Policy` with ``CombinedExtractor`` by default (dict observations)."""
 
-    :param args: as :class:`PFPNTD3Policy`
-    :param features_extractor_class: ``CombinedExtractor`` by default
-    :param kwargs: as :class:`PFPNTD3Policy`
-    """
-
-    def __init__(self, *args: Any, features_extractor_class: type = CombinedExtractor, **kwargs: Any) -> None:
-        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+    default_features_extractor = CombinedExtractor

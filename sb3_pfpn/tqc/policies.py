@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from sb3_contrib.tqc.policies import Actor, TQCPolicy
 from stable_baselines3.common.torch_layers import CombinedExtractor, NatureCNN
 
@@ -24,24 +22,12 @@ class PFPNTQCPolicy(PFPNOffPolicyMixin, TQCPolicy):
 
 
 class PFPNTQCCnnPolicy(PFPNTQCPolicy):
-    """:class:`PFPNTQCPolicy` with ``NatureCNN`` (image observations).
+    """:class:`PFPNTQCPolicy` with ``NatureCNN`` by default (image observations)."""
 
-    :param args: as :class:`PFPNTQCPolicy`
-    :param features_extractor_class: ``NatureCNN`` by default
-    :param kwargs: as :class:`PFPNTQCPolicy`
-    """
-
-    def __init__(self, *args: Any, features_extractor_class: type = NatureCNN, **kwargs: Any) -> None:
-        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+    default_features_extractor = NatureCNN
 
 
 class PFPNTQCMultiInputPolicy(PFPNTQCPolicy):
-    """:class:`PFPNTQCPolicy` with ``CombinedExtractor`` (dict observations).
+    """:class:`PFPNTQCPolicy` with ``CombinedExtractor`` by default (dict observations)."""
 
-    :param args: as :class:`PFPNTQCPolicy`
-    :param features_extractor_class: ``CombinedExtractor`` by default
-    :param kwargs: as :class:`PFPNTQCPolicy`
-    """
-
-    def __init__(self, *args: Any, features_extractor_class: type = CombinedExtractor, **kwargs: Any) -> None:
-        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+    default_features_extractor = CombinedExtractor
