@@ -1,0 +1,155 @@
+"""Policies of the DPG algorithm: a deterministic actor, compatible advantage weights, a baseline.
+
+``MlpPolicy``: neural actor ``mu_theta(s)`` (MLP on the features) and an MLP baseline V^v.
+``LinearPolicy``: ``mu_theta(s) = theta^T phi(s)`` and ``V^v(s) = v^T phi(s) + b`` on fixed
+features (e.g. :class:`~sb3_pfpn.common.features.TileCoding`), as in the paper.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.preprocessing import get_action_dim, preprocess_obs
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, FlattenExtractor, create_mlp
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from torch import nn
+
+__all__ = ["DPGPolicy", "LinearPolicy", "MlpPolicy"]
+
+
+class _FeatureNet(nn.Module):
+    """Preprocessing, features extractor and MLP as one module (so ``torch.func`` can call it)."""
+
+    def __init__(
+        self, observation_space: spaces.Space, extractor: BaseFeaturesExtractor, head: nn.Module, normalize_images: bool
+    ) -> None:
+        super().__init__()
+        self.observation_space, self.normalize_images = observation_space, normalize_images
+        self.features_extractor, self.head = extractor, head
+
+    def forward(self, obs: PyTorchObs) -> th.Tensor:
+        features = self.features_extractor(preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images))
+        return self.head(features)
+
+
+class DPGPolicy(BasePolicy):
+    """Deterministic actor, compatible critic weights ``w`` (and ``u`` for COPDAC-GQ), baseline V^v.
+
+    ``w`` and ``u`` have one entry per actor parameter (``n``); they are buffers, saved with the policy.
+
+    :param observation_space: observation space
+    :param action_space: a 1-D ``spaces.Box``
+    :param lr_schedule: unused (step sizes live in the algorithm); kept for SB3's constructor protocol
+    :param net_arch: hidden layers of the actor (``[]``: linear in the features)
+    :param value_net_arch: hidden layers of the baseline (``[]``: linear in the features, with a bias)
+    :param activation_fn: activation of the hidden layers
+    :param actor_bias: give the actor's output layer a bias
+    :param features_extractor_class: features extractor (the actor and the baseline each get one)
+    :param features_extractor_kwargs: its keyword arguments
+    :param normalize_images: divide image observations by 255
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        lr_schedule: Schedule | None = None,
+        net_arch: list[int] | None = None,
+        value_net_arch: list[int] | None = None,
+        activation_fn: type[nn.Module] = nn.Tanh,
+        actor_bias: bool = True,
+        features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = True,
+    ) -> None:
+        if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
+            raise TypeError(
+                f"DPG needs a continuous 1-D spaces.Box action space (its actor is deterministic), got {action_space!r}"
+            )
+        super().__init__(
+            observation_space,
+            action_space,
+            features_extractor_class,
+            features_extractor_kwargs,
+            normalize_images=normalize_images,
+            squash_output=False,
+        )
+        self.net_arch = [64, 64] if net_arch is None else list(net_arch)
+        self.value_net_arch = [64, 64] if value_net_arch is None else list(value_net_arch)
+        self.activation_fn, self.actor_bias = activation_fn, actor_bias
+        m = get_action_dim(action_space)
+        actor_fe = self.make_features_extractor()
+        layers = create_mlp(actor_fe.features_dim, m, self.net_arch, activation_fn)
+        if not actor_bias:
+            last = layers[-1]
+            layers[-1] = nn.Linear(last.in_features, last.out_features, bias=False)
+        self.actor = _FeatureNet(observation_space, actor_fe, nn.Sequential(*layers), normalize_images)
+        value_fe = self.make_features_extractor()
+        self.value_net = _FeatureNet(
+            observation_space,
+            value_fe,
+            nn.Sequential(*create_mlp(value_fe.features_dim, 1, self.value_net_arch, activation_fn)),
+            normalize_images,
+        )
+        self.features_extractor = actor_fe  # SB3's BaseModel attribute
+        n = sum(p.numel() for p in self.actor.parameters())
+        self.register_buffer("w", th.zeros(n))
+        self.register_buffer("u", th.zeros(n))
+
+    @property
+    def n_actor_params(self) -> int:
+        """``n``, the number of actor parameters (the size of ``w`` and ``u``)."""
+        return int(self.w.numel())
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            net_arch=self.net_arch,
+            value_net_arch=self.value_net_arch,
+            activation_fn=self.activation_fn,
+            actor_bias=self.actor_bias,
+            features_extractor_class=self.features_extractor_class,
+            features_extractor_kwargs=self.features_extractor_kwargs,
+        )
+        return data
+
+    def forward(self, obs: PyTorchObs, deterministic: bool = True) -> th.Tensor:
+        """``mu_theta(s)``, ``(B, m)``."""
+        return self.actor(obs)
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
+        return self.actor(observation)
+
+    def predict_values(self, obs: PyTorchObs) -> th.Tensor:
+        """``V^v(s)``, ``(B,)``."""
+        return self.value_net(obs).squeeze(-1)
+
+    def unflatten(self, vector: th.Tensor) -> dict[str, th.Tensor]:
+        """Split a flat ``(n,)`` vector into per-parameter views shaped like the actor's parameters."""
+        out, start = {}, 0
+        for name, p in self.actor.named_parameters():
+            out[name] = vector[start : start + p.numel()].view_as(p)
+            start += p.numel()
+        return out
+
+
+class MlpPolicy(DPGPolicy):
+    """Neural actor and MLP baseline (``net_arch`` and ``value_net_arch`` default to ``[64, 64]``)."""
+
+
+class LinearPolicy(DPGPolicy):
+    """Linear actor ``theta^T phi(s)`` and linear baseline on fixed features, as in the paper.
+
+    :param args: as :class:`DPGPolicy`
+    :param kwargs: as :class:`DPGPolicy`; ``net_arch`` and ``value_net_arch`` are ``[]``
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        for key in ("net_arch", "value_net_arch"):
+            if kwargs.get(key):
+                raise ValueError(f"LinearPolicy is linear in the features: {key} must be [] (use MlpPolicy for hidden layers)")
+            kwargs[key] = []
+        super().__init__(*args, **kwargs)

@@ -1,0 +1,29 @@
+"""The papers' environments, registered with gymnasium on ``import sb3_pfpn``.
+
+- ``sb3_pfpn/ContinuousBandit-v0`` (kwargs ``m``, ``problem_seed``, ...), also as
+  ``ContinuousBandit10-v0``, ``ContinuousBandit25-v0``, ``ContinuousBandit50-v0``;
+- ``sb3_pfpn/PuddleWorld-v0`` (episodes cut at 5000 steps, as in the DPG paper).
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from sb3_pfpn.envs.bandit import ContinuousBanditEnv
+from sb3_pfpn.envs.puddle import PuddleWorldEnv
+
+__all__ = ["ContinuousBanditEnv", "PuddleWorldEnv", "register_envs"]
+
+
+def register_envs() -> None:
+    """Register the environments (idempotent)."""
+    specs = {
+        "sb3_pfpn/ContinuousBandit-v0": ("sb3_pfpn.envs.bandit:ContinuousBanditEnv", {}, 1),
+        "sb3_pfpn/ContinuousBandit10-v0": ("sb3_pfpn.envs.bandit:ContinuousBanditEnv", {"m": 10}, 1),
+        "sb3_pfpn/ContinuousBandit25-v0": ("sb3_pfpn.envs.bandit:ContinuousBanditEnv", {"m": 25}, 1),
+        "sb3_pfpn/ContinuousBandit50-v0": ("sb3_pfpn.envs.bandit:ContinuousBanditEnv", {"m": 50}, 1),
+        "sb3_pfpn/PuddleWorld-v0": ("sb3_pfpn.envs.puddle:PuddleWorldEnv", {}, 5000),
+    }
+    for env_id, (entry_point, kwargs, steps) in specs.items():
+        if env_id not in gym.registry:
+            gym.register(env_id, entry_point=entry_point, kwargs=kwargs, max_episode_steps=steps)
