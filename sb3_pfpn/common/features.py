@@ -32,8 +32,13 @@ def observation_range(
     if not isinstance(observation_space, gym.spaces.Box) or len(observation_space.shape) != 1:
         raise TypeError(f"{owner} needs a 1-D Box observation space, got {observation_space!r}")
     d = observation_space.shape[0]
-    lo = np.broadcast_to(np.asarray(observation_space.low if low is None else low, dtype=np.float64), (d,)).copy()
-    hi = np.broadcast_to(np.asarray(observation_space.high if high is None else high, dtype=np.float64), (d,)).copy()
+    try:
+        lo = np.broadcast_to(np.asarray(observation_space.low if low is None else low, dtype=np.float64), (d,)).copy()
+        hi = np.broadcast_to(np.asarray(observation_space.high if high is None else high, dtype=np.float64), (d,)).copy()
+    except ValueError as err:
+        raise ValueError(
+            f"{owner}: low/high must be scalars or arrays of the observation size {d}, got low={low!r}, high={high!r}"
+        ) from err
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
         raise ValueError(
             f"{owner} lays its features over the observation range, but it is unbounded (low={lo}, high={hi}). "

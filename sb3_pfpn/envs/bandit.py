@@ -42,7 +42,7 @@ class ContinuousBanditEnv(gym.Env):
             self.C = np.diag(eig)
         self.eigenvalues = eig
         self.a_star = np.full(m, target, dtype=np.float64)
-        self.observation_space = spaces.Box(1.0, 1.0, shape=(1,), dtype=np.float32)  # a constant state
+        self.observation_space = spaces.Box(0.0, 2.0, shape=(1,), dtype=np.float32)  # a constant state, always 1
         self.action_space = spaces.Box(-bound, bound, shape=(m,), dtype=np.float32)
 
     def cost(self, action: np.ndarray) -> float:
