@@ -260,7 +260,7 @@ def test_tile_coding_has_one_active_tile_per_tiling() -> None:
 
 
 def test_bad_input_gets_clear_errors() -> None:
-    with pytest.raises(TypeError, match="continuous 1-D spaces.Box"):
+    with pytest.raises(TypeError, match=r"continuous 1-D spaces\.Box"):
         DPG("MlpPolicy", "CartPole-v1")
     with pytest.raises(ValueError, match="alpha_w must be a positive step size"):
         DPG("MlpPolicy", "Pendulum-v1", alpha_w=0.0)
