@@ -23,7 +23,6 @@ from stable_baselines3.common.noise import ActionNoise, NormalActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples, Schedule
-from stable_baselines3.common.utils import get_schedule_fn
 from torch.func import functional_call, jvp, vjp, vmap
 
 from sb3_pfpn.dpg.policies import DPGPolicy, LinearPolicy, MlpPolicy
@@ -33,6 +32,14 @@ __all__ = ["DPG"]
 SelfDPG = TypeVar("SelfDPG", bound="DPG")
 VARIANTS = ("copdac_q", "copdac_gq")
 CRITICS = ("td", "lstsq")
+
+
+def _schedule(value: float | Schedule) -> Schedule:
+    """A step size as a schedule of the remaining progress (constants stay constant)."""
+    if callable(value):
+        return value
+    constant = float(value)
+    return lambda _progress_remaining: constant
 
 
 def _flat(tensors: dict[str, th.Tensor]) -> th.Tensor:
@@ -172,7 +179,7 @@ class DPG(OffPolicyAlgorithm):
 
     def _setup_model(self) -> None:
         super()._setup_model()
-        self._alpha_fns = {k: get_schedule_fn(getattr(self, k)) for k in ("alpha_theta", "alpha_w", "alpha_v", "alpha_u")}
+        self._alpha_fns = {k: _schedule(getattr(self, k)) for k in ("alpha_theta", "alpha_w", "alpha_v", "alpha_u")}
         if self.action_noise is None:
             m = self.action_space.shape[0]
             self.action_noise = NormalActionNoise(np.zeros(m), 0.1 * np.ones(m))
