@@ -108,6 +108,8 @@ class ParticleHead(nn.Module):
 
     weight_max: th.Tensor
     weight_sum: th.Tensor
+    log_entropy_sum: th.Tensor
+    log_states: th.Tensor
     n_acted: th.Tensor
     n_resampled: th.Tensor
     resample_pending: th.Tensor
@@ -147,9 +149,12 @@ class ParticleHead(nn.Module):
         # Set when a gradient phase has run since the last collection began; a due
         # resampling waits for the next collection start.
         self.register_buffer("resample_pending", th.zeros((), dtype=th.bool))
+        # Logging accumulators: non-persistent buffers (they follow .to(device), are not saved).
+        self.register_buffer("log_entropy_sum", th.zeros(()), persistent=False)
+        self.register_buffer("log_states", th.zeros((), dtype=th.long), persistent=False)
         # Plain (non-Module) state, kept in a dict: nn.Module.__setattr__ is slow on the per-step path.
         self._flags = {"tracking": False}
-        self._log = {"resampled": 0, "entropy_sum": th.zeros(()), "states": th.zeros((), dtype=th.long)}
+        self._log = {"resampled": 0}
 
     # ----- forward and statistics ---------------------------------------------------
     def forward(self, latent: th.Tensor) -> th.Tensor:
@@ -191,8 +196,8 @@ class ParticleHead(nn.Module):
             th.maximum(self.weight_max, w.amax(dim=0), out=self.weight_max)
             self.weight_sum.add_(w.sum(dim=0))
         self.n_acted.add_(w.shape[0])
-        self._log["entropy_sum"].add_(th.special.entr(w).sum())
-        self._log["states"].add_(w.shape[0])
+        self.log_entropy_sum.add_(th.special.entr(w).sum())
+        self.log_states.add_(w.shape[0])
 
     def reset_statistics(self) -> None:
         """Forget the weight statistics and the acted-state counter."""
@@ -213,18 +218,17 @@ class ParticleHead(nn.Module):
             call), ``resampled_total``, ``weight_entropy`` (mean over acted states, summed
             over dimensions; NaN if none)
         """
-        log = self._log
-        states = int(log["states"])
-        entropy = float(log["entropy_sum"]) / states if states else float("nan")
+        states = int(self.log_states)
+        entropy = float(self.log_entropy_sum) / states if states else float("nan")
         stats = {
             "dead_particles": float(self.dead_mask().sum()),
-            "resampled": float(log["resampled"]),
+            "resampled": float(self._log["resampled"]),
             "resampled_total": float(self.n_resampled),
             "weight_entropy": entropy,
         }
-        log["resampled"] = 0
-        log["entropy_sum"].zero_()
-        log["states"].zero_()
+        self._log["resampled"] = 0
+        self.log_entropy_sum.zero_()
+        self.log_states.zero_()
         return stats
 
     # ----- resampling ---------------------------------------------------------------
