@@ -55,6 +55,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--copdac-alphas", nargs="+", type=float, default=[0.03, 0.1, 0.3, 1.0])
     parser.add_argument("--sac-alphas", nargs="+", type=float, default=[0.003, 0.01, 0.03, 0.1])
+    parser.add_argument("--sac-bias-in-alphas", nargs="+", type=float, default=[1e-4, 3e-4, 1e-3, 3e-3])
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out-dir", default="benchmarks/results")
     args = parser.parse_args()
@@ -62,7 +63,7 @@ def main() -> None:
         (meth, m, s, a)
         for m in args.dims
         for meth in METHODS
-        for a in (args.copdac_alphas if meth == "COPDAC-B" else args.sac_alphas)
+        for a in {"COPDAC-B": args.copdac_alphas, "SAC-B (bias out)": args.sac_alphas}.get(meth, args.sac_bias_in_alphas)
         for s in args.seeds
     ]
     with ProcessPoolExecutor(args.workers) as pool:
@@ -87,7 +88,8 @@ def main() -> None:
         f"sb3_pfpn {info['sb3_pfpn']}, torch {info['torch']}, stable-baselines3 {info['stable_baselines3']}",
         f"- {args.steps} steps per run, seeds {args.seeds} (problem seed = run seed), theta_0 = 0, behaviour / initial "
         f"std 1, a* = 4, C = rotated diag of random {{0.1, 1}}; step-size grids: COPDAC-B {args.copdac_alphas}, "
-        f"SAC-B {args.sac_alphas} (the best median final cost is reported)",
+        f"SAC-B bias out {args.sac_alphas}, bias in {args.sac_bias_in_alphas} (the best median final cost is reported; "
+        "inf = diverged)",
         "",
         "| m | method | best step size | steps to 1% of initial cost (median, min-max) | final cost (median, min-max) |",
         "|---|---|---|---|---|",
@@ -112,6 +114,8 @@ def main() -> None:
             (line,) = ax.plot(x, np.median(ys, axis=0), label=f"{meth} (alpha {rs[0]['alpha']})")
             ax.fill_between(x, ys.min(axis=0), ys.max(axis=0), color=line.get_color(), alpha=0.15)
         ax.set_yscale("log")
+        initial = best["COPDAC-B", m][0]["curve"][0][1]
+        ax.set_ylim(top=10 * initial)  # diverging runs leave the plot at the top
         ax.set_title(f"m = {m}")
         ax.set_xlabel("steps")
         ax.grid(alpha=0.3)
