@@ -278,3 +278,14 @@ def test_bad_input_gets_clear_errors() -> None:
         DPG("MlpPolicy", "Pendulum-v1", critic="lstsq", incremental=False, batch_size=64)
     with pytest.raises(ValueError, match="LinearPolicy is linear"):
         DPG("LinearPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[8]))
+
+
+def test_least_squares_critic_is_deterministic() -> None:
+    """COPDAC-B's design has collinear constant columns; its solver must still be deterministic."""
+
+    def run() -> np.ndarray:
+        model, env = bandit_model(m=5)
+        model.learn(400)
+        return model.policy.actor.head[0].weight.detach().numpy().copy()
+
+    np.testing.assert_array_equal(run(), run())

@@ -279,7 +279,10 @@ class DPG(OffPolicyAlgorithm):
         with th.no_grad():
             phi_v = policy.value_net.features_extractor(data.observations.float())
             design = th.cat([phi, phi_v, th.ones(batch, 1, device=diff.device)], dim=1)
-            solution = th.linalg.lstsq(design.double(), target.double().unsqueeze(-1)).solution.squeeze(-1).float()
+            # gelsd (SVD, minimum norm): deterministic also for rank-deficient designs (constant features),
+            # where torch's default gelsy driver is not
+            solution = th.linalg.lstsq(design.double(), target.double().unsqueeze(-1), driver="gelsd")
+            solution = solution.solution.squeeze(-1).float()
             n = policy.n_actor_params
             policy.w.copy_(solution[:n])
             linear.weight.copy_(solution[n:-1].view_as(linear.weight))
