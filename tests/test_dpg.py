@@ -284,7 +284,7 @@ def test_least_squares_critic_is_deterministic() -> None:
     """COPDAC-B's design has collinear constant columns; its solver must still be deterministic."""
 
     def run() -> np.ndarray:
-        model, env = bandit_model(m=5)
+        model, _ = bandit_model(m=5)
         model.learn(400)
         return model.policy.actor.head[0].weight.detach().numpy().copy()
 
