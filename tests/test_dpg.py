@@ -17,7 +17,9 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 import sb3_pfpn  # noqa: F401  (registers the envs)
 from sb3_pfpn import DPG, RBFFeatures, TileCoding
+from sb3_pfpn.dpg.bandit_experiment import make_copdac_b
 from sb3_pfpn.dpg.policies import MlpPolicy
+from sb3_pfpn.envs.bandit import ContinuousBanditEnv
 
 
 class TinyEnv(gym.Env):
@@ -154,29 +156,12 @@ def test_one_natural_update_matches_the_equations() -> None:
     np.testing.assert_allclose(state(model)["theta"], hand()["theta_nat"], rtol=1e-6)
 
 
-def bandit_model(seed: int = 0, m: int = 10, **kwargs) -> tuple[DPG, gym.Env]:
-    env = gym.make("sb3_pfpn/ContinuousBandit-v0", m=m, problem_seed=seed)
-    model = DPG(
-        "LinearPolicy",
-        env,
-        policy_kwargs=dict(actor_bias=False),
-        critic="lstsq",
-        incremental=False,
-        batch_size=2 * m,
-        train_freq=2 * m,
-        learning_starts=2 * m,
-        alpha_theta=0.1,
-        natural=True,
-        seed=seed,
-        **kwargs,
-    )
-    with th.no_grad():
-        model.policy.actor.head[0].weight.zero_()  # theta = 0 (the paper leaves it unstated)
-    return model, env
+def bandit_model(seed: int = 0, m: int = 10) -> tuple[DPG, ContinuousBanditEnv]:
+    return make_copdac_b(m, seed, alpha=0.1)
 
 
-def mean_action_cost(model: DPG, env: gym.Env) -> float:
-    return env.unwrapped.cost(model.policy.actor.head[0].weight.detach().numpy()[:, 0])
+def mean_action_cost(model: DPG, env: ContinuousBanditEnv) -> float:
+    return env.cost(model.policy.actor.head[0].weight.detach().numpy()[:, 0])
 
 
 def test_copdac_b_solves_the_bandit_at_m10() -> None:

@@ -21,7 +21,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 from sb3_pfpn.dpg.dpg import DPG
 from sb3_pfpn.envs.bandit import ContinuousBanditEnv
 
-__all__ = ["run_copdac_b", "run_sac_b"]
+__all__ = ["make_copdac_b", "run_copdac_b", "run_sac_b"]
 
 
 class _CostCurve(BaseCallback):
@@ -44,15 +44,14 @@ class _CostCurve(BaseCallback):
         return True
 
 
-def run_copdac_b(m: int, seed: int, alpha: float, steps: int, sigma: float = 1.0) -> list[tuple[int, float]]:
-    """COPDAC-B on the m-dimensional bandit with problem seed ``seed``.
+def make_copdac_b(m: int, seed: int, alpha: float, sigma: float = 1.0) -> tuple[DPG, ContinuousBanditEnv]:
+    """COPDAC-B as a :class:`DPG` model on the m-dimensional bandit (``theta_0 = 0``).
 
     :param m: action dimension
     :param seed: seed of the problem (``C``) and of the run
     :param alpha: actor step size (natural step ``theta += alpha w``)
-    :param steps: environment steps
     :param sigma: behaviour std ``sigma_beta`` in action units
-    :return: ``(step, cost of theta)`` after every update
+    :return: the model and the (unwrapped) bandit, whose ``cost`` scores ``theta``
     """
     env = gym.make("sb3_pfpn/ContinuousBandit-v0", m=m, problem_seed=seed)
     bound = float(env.action_space.high[0])
@@ -76,7 +75,21 @@ def run_copdac_b(m: int, seed: int, alpha: float, steps: int, sigma: float = 1.0
     )
     with th.no_grad():
         model.policy.actor.head[0].weight.zero_()  # theta = 0
-    curve = _CostCurve(env.unwrapped, batch)
+    return model, env.unwrapped
+
+
+def run_copdac_b(m: int, seed: int, alpha: float, steps: int, sigma: float = 1.0) -> list[tuple[int, float]]:
+    """COPDAC-B on the m-dimensional bandit with problem seed ``seed``.
+
+    :param m: action dimension
+    :param seed: seed of the problem (``C``) and of the run
+    :param alpha: actor step size (natural step ``theta += alpha w``)
+    :param steps: environment steps
+    :param sigma: behaviour std ``sigma_beta`` in action units
+    :return: ``(step, cost of theta)`` after every update
+    """
+    model, env = make_copdac_b(m, seed, alpha, sigma)
+    curve = _CostCurve(env, 2 * m)
     model.learn(steps, callback=curve)
     return curve.curve
 
