@@ -274,3 +274,10 @@ def test_least_squares_critic_is_deterministic() -> None:
         return model.policy.actor.head[0].weight.detach().numpy().copy()
 
     np.testing.assert_array_equal(run(), run())
+
+
+def test_divergence_is_reported_clearly() -> None:
+    env = gym.make("sb3_pfpn/ContinuousBandit-v0", m=3, problem_seed=0)
+    model = DPG("LinearPolicy", env, alpha_theta=1e6, alpha_w=1e6, alpha_v=1e6, seed=0)
+    with pytest.raises(RuntimeError, match=r"DPG diverged.*Reduce alpha_theta"):
+        model.learn(2000)

@@ -314,6 +314,12 @@ class DPG(OffPolicyAlgorithm):
             batches = [self.replay_buffer.sample(batch_size, env=self._vec_normalize_env) for _ in range(gradient_steps)]
         stats: list[dict[str, float]] = [self._update(data, alphas) for data in batches]
         self._n_updates += len(batches)
+        if not (th.isfinite(self.policy.w).all() and all(th.isfinite(p).all() for p in self.policy.parameters())):
+            raise RuntimeError(
+                f"DPG diverged after {self._n_updates} updates (non-finite actor, critic or w) with step sizes {alphas}. "
+                "Reduce alpha_theta / alpha_w / alpha_v (the critic must learn faster than the actor, but stably), "
+                "or normalise rewards (VecNormalize)."
+            )
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         for key, value in alphas.items():
             self.logger.record(f"train/{key}", value)
