@@ -194,3 +194,9 @@ def test_every_algorithm_gets_its_aliases() -> None:
         assert originals and all(v.__module__.startswith(("stable_baselines3", "sb3_contrib")) for v in originals)
     assert RecurrentPPO.policy_aliases["PFPNMlpLstmPolicy"] is RecurrentPPO.policy_aliases["PFPNMlpPolicy"]
     assert "PFPNCnnPolicy" not in CrossQ.policy_aliases  # CrossQ itself has no Cnn policy
+
+
+def test_logger_callback_warns_on_a_policy_without_particles() -> None:
+    model = PPO("MlpPolicy", "Pendulum-v1", n_steps=32, batch_size=32, n_epochs=1)
+    with pytest.warns(UserWarning, match="no particle head"):
+        model.learn(32, callback=PFPNLoggerCallback())

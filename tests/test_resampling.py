@@ -12,6 +12,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 
 import sb3_pfpn  # noqa: F401  (aliases)
+from sb3_pfpn.common.mixture import ParticleMixture
 from sb3_pfpn.common.particle_head import MIN_JITTER, ParticleHead, even_particles
 
 M, N, LATENT = 3, 6, 8
@@ -34,8 +35,8 @@ def make_head(seed: int = 0) -> ParticleHead:
 
 def act(head: ParticleHead, n_states: int = 256, seed: int = 1) -> th.Tensor:
     latent = th.randn(n_states, LATENT, generator=th.Generator().manual_seed(seed))
-    with head.tracking():
-        head(latent)
+    with th.no_grad(), head.tracking():
+        head.observe(ParticleMixture(head(latent), head.loc, head.std))
     return latent
 
 
@@ -128,8 +129,6 @@ def test_optimizer_moments_of_rewritten_entries_are_reset() -> None:
     opt = th.optim.Adam(head.parameters(), lr=1e-3)
     latent = act(head)
     # one real step populates every moment
-    from sb3_pfpn.common.mixture import ParticleMixture
-
     dist = ParticleMixture(head(latent), head.loc, head.std)
     (-dist.log_prob(th.randn(256, M))).mean().backward()
     opt.step()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_pfpn.common.particle_head import ParticleHead
@@ -36,8 +38,12 @@ class PFPNLoggerCallback(BaseCallback):
 
     def _on_training_start(self) -> None:
         self._heads = find_particle_heads(self.model.policy)
-        if not self._heads and self.verbose:
-            print("PFPNLoggerCallback: the policy has no particle head; nothing to log.")
+        if not self._heads:
+            warnings.warn(
+                f"PFPNLoggerCallback: {type(self.model.policy).__name__} has no particle head, so there is nothing to log; "
+                "use a PFPN policy (e.g. 'PFPNMlpPolicy') or drop the callback.",
+                stacklevel=2,
+            )
 
     def _on_step(self) -> bool:
         return True

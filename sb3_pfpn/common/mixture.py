@@ -23,7 +23,7 @@ import torch as th
 import torch.nn.functional as F
 from torch.distributions import Distribution, constraints, register_kl
 
-__all__ = ["ParticleMixture", "kl_particle_mixtures", "log_normal_pdf", "log_softmax", "softmax", "tanh_log_det_jacobian"]
+__all__ = ["ParticleMixture", "kl_particle_mixtures", "log_softmax", "softmax", "tanh_log_det_jacobian"]
 
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 _LOG_2 = math.log(2.0)
@@ -57,21 +57,6 @@ def softmax(x: th.Tensor) -> th.Tensor:
         return F.softmax(x, dim=-1)
     e = (x - x.detach().amax(dim=-1, keepdim=True)).exp()
     return e / e.sum(dim=-1, keepdim=True)
-
-
-def log_normal_pdf(value: th.Tensor, loc: th.Tensor, scale: th.Tensor) -> th.Tensor:
-    """Log-density of ``N(loc, scale)`` at ``value``, broadcast elementwise.
-
-    Finite for any finite ``value``: no ``exp`` is taken, the square of the
-    standardised distance is formed directly (it overflows float32 only past ~1e19).
-
-    :param value: points, any shape broadcastable with ``loc``
-    :param loc: means
-    :param scale: standard deviations, > 0
-    :return: the log-densities, the broadcast shape
-    """
-    z = (value - loc) / scale
-    return -0.5 * z * z - th.log(scale) - _HALF_LOG_2PI
 
 
 def tanh_log_det_jacobian(x: th.Tensor) -> th.Tensor:
@@ -126,6 +111,7 @@ class ParticleMixture(Distribution):
         self.log_scale = th.log(scale) if log_scale is None else log_scale
         self.squash = squash
         self._log_weights: th.Tensor | None = None
+        self._weights: th.Tensor | None = None
         self.n_particles = logits.shape[-1]
         batch_shape = logits.shape[:-2]
         event_shape = logits.shape[-2:-1]
@@ -148,8 +134,10 @@ class ParticleMixture(Distribution):
 
     @property
     def weights(self) -> th.Tensor:
-        """Weights ``w = softmax(logits)``, ``(*batch, m, n)``."""
-        return self.log_weights.exp()
+        """Weights ``w = softmax(logits)``, ``(*batch, m, n)`` (computed once per distribution)."""
+        if self._weights is None:
+            self._weights = self.log_weights.exp()
+        return self._weights
 
     def weight_entropy(self) -> th.Tensor:
         """Categorical entropy of the weights summed over dimensions, ``(*batch,)``.
@@ -205,7 +193,7 @@ class ParticleMixture(Distribution):
         :return: indices, ``(*sample_shape, *batch, m)``
         """
         with th.no_grad():
-            cdf = self.log_weights.detach().exp().cumsum(dim=-1)
+            cdf = self.weights.detach().cumsum(dim=-1)
             u = th.rand(th.Size(sample_shape) + cdf.shape[:-1] + (1,), dtype=cdf.dtype, device=cdf.device)
             # the count of cdf values below u; clamp guards the float round-off of cdf[-1] < 1
             return (cdf < u).sum(dim=-1).clamp_max(self.n_particles - 1)

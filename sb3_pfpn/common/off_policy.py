@@ -57,7 +57,9 @@ class _ParticleActorMixin:
         """The squashed particle mixture for a batch of observations (``(B, m)`` events)."""
         features = self.extract_features(obs, self.features_extractor)  # type: ignore[attr-defined]
         logits = self.head(self.latent_pi(features))
-        return self.action_dist.proba_distribution(logits, self.head.loc, self.head.log_std).distribution
+        mixture = self.action_dist.proba_distribution(logits, self.head.loc, self.head.log_std).distribution
+        self.head.observe(mixture)
+        return mixture
 
     def set_training_mode(self, mode: bool) -> None:
         """SB3's switch; entering a gradient phase arms the next acting-time resampling."""

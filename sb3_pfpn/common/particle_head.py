@@ -22,6 +22,8 @@ import numpy as np
 import torch as th
 from torch import nn
 
+from sb3_pfpn.common.mixture import ParticleMixture
+
 __all__ = ["RESAMPLE_TARGETS", "ParticleHead", "ResamplePlan", "even_particles", "squashed_particles"]
 
 #: Clip of the copied log-std during resampling (reference values).
@@ -163,10 +165,7 @@ class ParticleHead(nn.Module):
         :param latent: actor latent, ``(B, latent_dim)``
         :return: logits, ``(B, m, n)``
         """
-        logits = self.logits_net(latent).view(-1, self.action_dim, self.n_particles)
-        if self._flags["tracking"]:
-            self.update_statistics(logits)
-        return logits
+        return self.logits_net(latent).view(-1, self.action_dim, self.n_particles)
 
     @property
     def std(self) -> th.Tensor:
@@ -175,20 +174,28 @@ class ParticleHead(nn.Module):
 
     @contextlib.contextmanager
     def tracking(self) -> Iterator[None]:
-        """Within this context every forward pass counts as acted states."""
+        """Within this context every mixture passed to :meth:`observe` counts as acted states."""
         self._flags["tracking"] = True
         try:
             yield
         finally:
             self._flags["tracking"] = False
 
+    def observe(self, mixture: ParticleMixture) -> None:
+        """Feed the statistics with a mixture's weights when inside :meth:`tracking` (else no-op).
+
+        :param mixture: the mixture the policy is about to act with (its weights are reused)
+        """
+        if self._flags["tracking"]:
+            self.update_statistics(mixture.weights)
+
     @th.no_grad()
-    def update_statistics(self, logits: th.Tensor) -> None:
+    def update_statistics(self, weights: th.Tensor) -> None:
         """Fold a batch of acted states into the running max / sum of the weights.
 
-        :param logits: logits of the acted states, ``(B, m, n)``
+        :param weights: weights of the acted states, ``(B, m, n)``
         """
-        w = th.softmax(logits, dim=-1)
+        w = weights.detach()
         if w.shape[0] == 1:  # one env: skip the batch reductions
             th.maximum(self.weight_max, w[0], out=self.weight_max)
             self.weight_sum.add_(w[0])

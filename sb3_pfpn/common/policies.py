@@ -125,7 +125,9 @@ class PFPNOnPolicyMixin:
     def _get_action_dist_from_latent(self, latent_pi: th.Tensor) -> PFPNDistribution:
         """The particle mixture for the actor latent ``(B, latent_dim_pi)``."""
         logits = self.action_net(latent_pi)
-        return self.action_dist.proba_distribution(logits, self.action_net.loc, self.action_net.log_std)
+        dist = self.action_dist.proba_distribution(logits, self.action_net.loc, self.action_net.log_std)
+        self.action_net.observe(dist.distribution)
+        return dist
 
     def forward(self, *args: Any, **kwargs: Any) -> Any:
         """SB3's forward; in evaluation mode (collection) it also feeds the weight statistics.

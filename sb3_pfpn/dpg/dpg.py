@@ -14,7 +14,6 @@ from __future__ import annotations
 
 from typing import Any, ClassVar, TypeVar
 
-import gymnasium as gym
 import numpy as np
 import torch as th
 from gymnasium import spaces
@@ -125,13 +124,6 @@ class DPG(OffPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
-        action_space = getattr(env, "action_space", None) if not isinstance(env, str) else None
-        if isinstance(env, str):
-            action_space = gym.spec(env).make().action_space if env in gym.registry else None
-        if action_space is not None and not isinstance(action_space, spaces.Box):
-            raise TypeError(
-                f"DPG needs a continuous 1-D spaces.Box action space (its actor is deterministic), got {action_space!r}"
-            )
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
         if critic not in CRITICS:
@@ -170,9 +162,13 @@ class DPG(OffPolicyAlgorithm):
             device=device,
             seed=seed,
             sde_support=False,
-            supported_action_spaces=(spaces.Box,),
+            supported_action_spaces=None,  # checked below, with a clear TypeError instead of SB3's assert
             support_multi_env=not incremental,
         )
+        if not isinstance(self.action_space, spaces.Box):
+            raise TypeError(
+                f"DPG needs a continuous 1-D spaces.Box action space (its actor is deterministic), got {self.action_space!r}"
+            )
         self._trained_upto = 0
         if _init_setup_model:
             self._setup_model()
