@@ -7,9 +7,8 @@ from __future__ import annotations
 
 import copy
 import json
-import subprocess
-import sys
 import textwrap
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -140,19 +139,13 @@ LOADER = textwrap.dedent(
 
 
 @pytest.mark.parametrize("algo", OFF_POLICY + ON_POLICY)
-def test_save_load_in_a_fresh_process(algo: type, tmp_path: Path) -> None:
+def test_save_load_in_a_fresh_process(algo: type, tmp_path: Path, fresh_python: Callable[..., dict]) -> None:
     model = make(algo, resample_interval=40)
     kill_particle(model)
     model.learn(200 if algo in OFF_POLICY else 128)
     path = tmp_path / "model.zip"
     model.save(path)
-    out = subprocess.run(
-        [sys.executable, "-c", LOADER, algo.__name__, str(path), json.dumps(OBS.tolist())],
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    loaded = json.loads(out.stdout.strip().splitlines()[-1])
+    loaded = fresh_python(LOADER, algo.__name__, str(path), json.dumps(OBS.tolist()))
     head = head_of(model)
     np.testing.assert_array_equal(np.array(loaded["actions"], dtype=np.float32), model.predict(OBS, deterministic=True)[0])
     np.testing.assert_array_equal(np.array(loaded["loc"], dtype=np.float32), head.loc.detach().numpy())

@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 import textwrap
+from collections.abc import Callable
 from pathlib import Path
 
 import gymnasium as gym
@@ -188,15 +186,14 @@ SCRIPT = textwrap.dedent(
 )
 
 
-def test_save_load_continues_identically(tmp_path: Path) -> None:
+def test_save_load_continues_identically(tmp_path: Path, fresh_python: Callable[..., dict]) -> None:
     env = gym.make("sb3_pfpn/ContinuousBandit-v0", m=3, problem_seed=0)
     model = DPG("LinearPolicy", env, alpha_theta=0.01, alpha_w=0.05, alpha_v=0.05, seed=0)
     model.learn(300)
     model.save(tmp_path / "dpg.zip")
     model.set_random_seed(123)
     model.learn(300, reset_num_timesteps=False)
-    out = subprocess.run([sys.executable, "-c", SCRIPT, str(tmp_path / "dpg.zip")], capture_output=True, text=True, check=True)
-    loaded = json.loads(out.stdout.strip().splitlines()[-1])
+    loaded = fresh_python(SCRIPT, str(tmp_path / "dpg.zip"))
     assert loaded["steps"] == model.num_timesteps == 600
     np.testing.assert_array_equal(
         np.array(loaded["theta"], dtype=np.float32), model.policy.actor.head[0].weight.detach().flatten()

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import textwrap
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -44,7 +43,7 @@ LOADER = textwrap.dedent(
 
 
 @pytest.mark.parametrize("algo", [PPO, A2C])
-def test_save_load_in_a_fresh_process(algo: type, tmp_path: Path) -> None:
+def test_save_load_in_a_fresh_process(algo: type, tmp_path: Path, fresh_python: Callable[..., dict]) -> None:
     kwargs = dict(n_steps=32, batch_size=32) if algo is PPO else dict(n_steps=8)
     model = algo("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=dict(n_particles=6, resample_interval=40), seed=1, **kwargs)
     with th.no_grad():
@@ -54,13 +53,7 @@ def test_save_load_in_a_fresh_process(algo: type, tmp_path: Path) -> None:
     assert int(head.n_resampled) >= 1 and int(head.n_acted) > 0  # the statistics are non-trivial
     path = tmp_path / "model.zip"
     model.save(path)
-    out = subprocess.run(
-        [sys.executable, "-c", LOADER, algo.__name__, str(path), json.dumps(OBS.tolist())],
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    loaded = json.loads(out.stdout.strip().splitlines()[-1])
+    loaded = fresh_python(LOADER, algo.__name__, str(path), json.dumps(OBS.tolist()))
     assert loaded["policy"] == "sb3_pfpn.common.policies.PFPNActorCriticPolicy"
     np.testing.assert_array_equal(np.array(loaded["actions"], dtype=np.float32), model.predict(OBS, deterministic=True)[0])
     for key in ("loc", "log_std", "weight_max", "weight_sum"):
