@@ -8,6 +8,11 @@ gymnasium environments; ``sb3_pfpn.DPG`` is the COPDAC-Q/GQ algorithm of Silver 
 from pathlib import Path
 
 from sb3_pfpn.common.callbacks import PFPNLoggerCallback
+from sb3_pfpn.common.discrete import (
+    DiscretizedActorCriticCnnPolicy,
+    DiscretizedActorCriticPolicy,
+    DiscretizedMultiInputActorCriticPolicy,
+)
 from sb3_pfpn.common.features import RBFFeatures, TileCoding
 from sb3_pfpn.common.mixture import ParticleMixture
 from sb3_pfpn.common.particle_head import ParticleHead
@@ -27,6 +32,9 @@ register_envs()
 
 __all__ = [
     "DPG",
+    "DiscretizedActorCriticCnnPolicy",
+    "DiscretizedActorCriticPolicy",
+    "DiscretizedMultiInputActorCriticPolicy",
     "PFPNActorCriticCnnPolicy",
     "PFPNActorCriticPolicy",
     "PFPNLoggerCallback",

@@ -1,4 +1,4 @@
-"""Registration: add the ``PFPN*`` policy aliases to the supported algorithms.
+"""Registration: add the ``PFPN*`` (and ``Discretized*``) policy aliases to the supported algorithms.
 
 Only *adds* keys to each algorithm's ``policy_aliases``; an existing key is never
 replaced. Dotted paths and the classes themselves work without registration.
@@ -14,6 +14,11 @@ from stable_baselines3 import A2C, DDPG, PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 
+from sb3_pfpn.common.discrete import (
+    DiscretizedActorCriticCnnPolicy,
+    DiscretizedActorCriticPolicy,
+    DiscretizedMultiInputActorCriticPolicy,
+)
 from sb3_pfpn.common.policies import (
     PFPNActorCriticCnnPolicy,
     PFPNActorCriticPolicy,
@@ -22,7 +27,7 @@ from sb3_pfpn.common.policies import (
 from sb3_pfpn.sac.policies import PFPNSACCnnPolicy, PFPNSACMultiInputPolicy, PFPNSACPolicy
 from sb3_pfpn.td3.policies import PFPNTD3CnnPolicy, PFPNTD3MultiInputPolicy, PFPNTD3Policy
 
-__all__ = ["ON_POLICY_ALIASES", "add_policy_aliases", "register"]
+__all__ = ["DISCRETIZED_ALIASES", "ON_POLICY_ALIASES", "add_policy_aliases", "register"]
 
 
 def _aliases(
@@ -35,6 +40,12 @@ def _aliases(
 ON_POLICY_ALIASES = _aliases(PFPNActorCriticPolicy, PFPNActorCriticCnnPolicy, PFPNMultiInputActorCriticPolicy)
 SAC_ALIASES = _aliases(PFPNSACPolicy, PFPNSACCnnPolicy, PFPNSACMultiInputPolicy)
 TD3_ALIASES = _aliases(PFPNTD3Policy, PFPNTD3CnnPolicy, PFPNTD3MultiInputPolicy)
+#: The DISCRETE baseline (fixed uniform bins), for PPO and A2C.
+DISCRETIZED_ALIASES: dict[str, type[BasePolicy]] = {
+    "DiscretizedMlpPolicy": DiscretizedActorCriticPolicy,
+    "DiscretizedCnnPolicy": DiscretizedActorCriticCnnPolicy,
+    "DiscretizedMultiInputPolicy": DiscretizedMultiInputActorCriticPolicy,
+}
 
 
 def add_policy_aliases(algo: type[BaseAlgorithm], aliases: dict[str, type[BasePolicy]]) -> None:
@@ -87,6 +98,7 @@ def register() -> None:
     """Add the PFPN aliases to every supported algorithm (idempotent)."""
     for algo in (PPO, A2C):
         add_policy_aliases(algo, ON_POLICY_ALIASES)
+        add_policy_aliases(algo, DISCRETIZED_ALIASES)
     add_policy_aliases(SAC, SAC_ALIASES)
     for algo in (TD3, DDPG):
         add_policy_aliases(algo, TD3_ALIASES)

@@ -12,23 +12,26 @@ __all__ = ["check_box_space", "check_particle_kwargs", "check_unknown_kwargs"]
 
 
 def check_box_space(
-    action_space: spaces.Space, action_range: tuple[float | Sequence[float], float | Sequence[float]] | None = None
+    action_space: spaces.Space,
+    action_range: tuple[float | Sequence[float], float | Sequence[float]] | None = None,
+    owner: str = "PFPN policies",
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Check that PFPN can act in ``action_space`` and return the range to place particles on.
+    """Check that the policy can act in ``action_space`` and return the range to place its actions on.
 
     :param action_space: the environment's action space; must be a 1-D ``spaces.Box``
     :param action_range: ``(low, high)`` (scalars or arrays of shape ``(m,)``) overriding the
         Box bounds, required when they are infinite or degenerate
+    :param owner: who asks, for the messages (``"PFPN policies"``, ``"Discretized policies"``)
     :return: ``low`` and ``high``, float64 arrays of shape ``(m,)``
     """
     if not isinstance(action_space, spaces.Box):
         raise TypeError(
-            f"PFPN policies need a continuous spaces.Box action space, got {action_space!r}. "
+            f"{owner} need a continuous spaces.Box action space, got {action_space!r}. "
             "For Discrete/MultiDiscrete actions use SB3's own MlpPolicy."
         )
     if len(action_space.shape) != 1:
         raise ValueError(
-            f"PFPN policies need a 1-D Box action space, got shape {action_space.shape}. "
+            f"{owner} need a 1-D Box action space, got shape {action_space.shape}. "
             "Reshape it into a 1-D Box with a gymnasium ActionWrapper first."
         )
     m = action_space.shape[0]
@@ -47,7 +50,7 @@ def check_box_space(
         source = "the action space bounds"
     if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
         raise ValueError(
-            f"PFPN places its particles over the action range, but {source} are not finite "
+            f"{owner} spread their actions over the action range, but {source} are not finite "
             f"(low={low}, high={high}). Pass policy_kwargs=dict(action_range=(low, high)) with finite values."
         )
     if np.any(high <= low):
@@ -96,5 +99,5 @@ def check_unknown_kwargs(kwargs: dict, known: Iterable[str], owner: str) -> None
         hints.append(f"{key!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
     raise TypeError(
         f"{owner} got unknown policy_kwargs: {', '.join(hints)}. Accepted: {', '.join(known)}. "
-        "Gaussian-only options (log_std_init, full_std, use_expln, squash_output) do not apply to PFPN."
+        "Gaussian-only options (log_std_init, full_std, use_expln, squash_output) do not apply to this policy."
     )

@@ -1,0 +1,208 @@
+"""The benchmark's settings and jobs.
+
+Every policy family of one algorithm trains with the same hyperparameters; only the policy
+alias and its own knobs (``n_particles`` for PFPN, ``n_bins`` for DISCRETE) differ. The
+settings are the PFPN reference's for the Bullet tasks (spec/PFPN.md §6): separate actor and
+critic MLPs [256, 256], ReLU, orthogonal init, gamma 0.99, lr 3e-4; PPO with 2048-step
+rollouts, minibatch 128, 10 epochs, clip 0.2, GAE 0.95, advantage normalisation, grad-norm
+clip 1.0; SAC with batch 256, buffer 1e6, one gradient step per env step. Observations and
+(on-policy) rewards are normalised with ``VecNormalize``, as rl-baselines3-zoo does for the
+Bullet tasks.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shlex
+import sys
+from dataclasses import asdict, dataclass
+from itertools import product
+from typing import Any
+
+__all__ = ["ALGO_SETTINGS", "POLICY_FAMILIES", "Job", "expand_grid"]
+
+_NET = {"net_arch": {"pi": [256, 256], "vf": [256, 256]}, "activation_fn": "relu", "ortho_init": True}
+
+#: algorithm -> (hyperparameters, policy kwargs shared by every family, n_envs, VecNormalize kwargs or None).
+ALGO_SETTINGS: dict[str, dict[str, Any]] = {
+    "ppo": {
+        "hyperparams": {
+            "n_steps": 2048,
+            "batch_size": 128,
+            "n_epochs": 10,
+            "learning_rate": 3e-4,
+            "gamma": 0.99,
+            "gae_lambda": 0.95,
+            "clip_range": 0.2,
+            "normalize_advantage": True,
+            "max_grad_norm": 1.0,
+            "ent_coef": 0.0,
+        },
+        "policy_kwargs": _NET,
+        "n_envs": 1,
+        "normalize": {"norm_obs": True, "norm_reward": True, "gamma": 0.99},
+    },
+    "a2c": {
+        "hyperparams": {"n_steps": 5, "learning_rate": 3e-4, "gamma": 0.99, "gae_lambda": 0.95, "max_grad_norm": 1.0},
+        "policy_kwargs": _NET,
+        "n_envs": 8,
+        "normalize": {"norm_obs": True, "norm_reward": True, "gamma": 0.99},
+    },
+    "sac": {
+        "hyperparams": {
+            "batch_size": 256,
+            "buffer_size": 1_000_000,
+            "learning_rate": 3e-4,
+            "gamma": 0.99,
+            "train_freq": 1,
+            "gradient_steps": 1,
+            "learning_starts": 10_000,
+        },
+        "policy_kwargs": {"net_arch": [256, 256], "activation_fn": "relu"},
+        "n_envs": 1,
+        "normalize": {"norm_obs": True, "norm_reward": False},
+    },
+}
+
+#: family -> (SB3 policy alias, the algorithms it runs with, the family's own knob or None).
+POLICY_FAMILIES: dict[str, tuple[str, tuple[str, ...], str | None]] = {
+    "gaussian": ("MlpPolicy", ("ppo", "a2c", "sac"), None),
+    "discrete": ("DiscretizedMlpPolicy", ("ppo", "a2c"), "n_bins"),
+    "pfpn": ("PFPNMlpPolicy", ("ppo", "a2c", "sac"), "n_particles"),
+}
+
+
+@dataclass(frozen=True)
+class Job:
+    """One training run of the grid.
+
+    :param algo: ``ppo``, ``a2c`` or ``sac`` (a key of :data:`ALGO_SETTINGS`)
+    :param family: ``gaussian``, ``discrete`` or ``pfpn`` (a key of :data:`POLICY_FAMILIES`)
+    :param env_id: gymnasium env id
+    :param seed: training seed (the eval env uses ``seed + 10_000``)
+    :param timesteps: training env steps
+    :param eval_freq: env steps between evaluations
+    :param eval_episodes: episodes per evaluation
+    :param n_particles: PFPN particles per action dimension
+    :param n_bins: DISCRETE bins per action dimension
+    """
+
+    algo: str
+    family: str
+    env_id: str
+    seed: int
+    timesteps: int
+    eval_freq: int = 20_000
+    eval_episodes: int = 10
+    n_particles: int = 10
+    n_bins: int = 11
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGO_SETTINGS:
+            raise ValueError(f"unknown algo {self.algo!r}; the benchmark knows {sorted(ALGO_SETTINGS)}")
+        if self.family not in POLICY_FAMILIES:
+            raise ValueError(f"unknown policy family {self.family!r}; choose from {sorted(POLICY_FAMILIES)}")
+        if self.algo not in POLICY_FAMILIES[self.family][1]:
+            raise ValueError(
+                f"policy family {self.family!r} does not run with {self.algo!r} "
+                f"(it runs with {list(POLICY_FAMILIES[self.family][1])})"
+            )
+        for name in ("seed", "timesteps", "eval_freq", "eval_episodes", "n_particles", "n_bins"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < (0 if name == "seed" else 1):
+                raise ValueError(f"{name} must be a {'non-negative' if name == 'seed' else 'positive'} integer, got {value!r}")
+
+    @property
+    def policy(self) -> str:
+        """The SB3 policy alias."""
+        return POLICY_FAMILIES[self.family][0]
+
+    @property
+    def label(self) -> str:
+        """The family with its knob: ``gaussian``, ``discrete11``, ``pfpn10``."""
+        knob = POLICY_FAMILIES[self.family][2]
+        return self.family + (str(getattr(self, knob)) if knob else "")
+
+    def settings(self) -> dict[str, Any]:
+        """Everything that determines the run apart from the seed (recorded with the result)."""
+        algo = ALGO_SETTINGS[self.algo]
+        policy_kwargs = dict(algo["policy_kwargs"])
+        knob = POLICY_FAMILIES[self.family][2]
+        if knob:
+            policy_kwargs[knob] = getattr(self, knob)
+        return {
+            "algo": self.algo,
+            "policy": self.policy,
+            "policy_kwargs": policy_kwargs,
+            "hyperparams": algo["hyperparams"],
+            "n_envs": algo["n_envs"],
+            "normalize": algo["normalize"],
+            "timesteps": self.timesteps,
+            "eval_freq": self.eval_freq,
+            "eval_episodes": self.eval_episodes,
+        }
+
+    @property
+    def key(self) -> str:
+        """Identifies the job in the results file: label, env, seed and a hash of :meth:`settings`."""
+        digest = hashlib.sha1(json.dumps(self.settings(), sort_keys=True).encode()).hexdigest()[:10]
+        return f"{self.algo}/{self.label}/{self.env_id}/seed{self.seed}/{digest}"
+
+    def command(self, results: str, python: str | None = None, **options: str) -> list[str]:
+        """The command line that runs this job alone (for any scheduler).
+
+        :param results: the results file to append to
+        :param python: interpreter (default: this one)
+        :param options: further ``--name value`` flags of the ``job`` command (``save_dir``, ``tensorboard``)
+        :return: argv
+        """
+        argv = [python or sys.executable, "-m", "sb3_pfpn.benchmark", "job", "--algo", self.algo, "--policy", self.family]
+        argv += ["--env", self.env_id, "--seed", str(self.seed), "--timesteps", str(self.timesteps)]
+        argv += ["--eval-freq", str(self.eval_freq), "--eval-episodes", str(self.eval_episodes)]
+        argv += ["--n-particles", str(self.n_particles), "--n-bins", str(self.n_bins), "--results", results]
+        for name, value in options.items():
+            if value is not None:
+                argv += ["--" + name.replace("_", "-"), str(value)]
+        return argv
+
+    def shell(self, results: str, **options: str) -> str:
+        """:meth:`command` as one shell-quoted line."""
+        return shlex.join(self.command(results, **options))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The job's fields (JSON-ready)."""
+        return asdict(self)
+
+
+def expand_grid(
+    algos: list[str],
+    families: list[str],
+    env_ids: list[str],
+    seeds: list[int],
+    timesteps: int,
+    **job_kwargs: Any,
+) -> list[Job]:
+    """Every valid (algo, family, env, seed) combination, seeds outermost so early seeds finish first.
+
+    A family that does not run with an algorithm (DISCRETE with SAC) is left out of that
+    algorithm's jobs rather than failing the grid.
+
+    :param algos: algorithms
+    :param families: policy families
+    :param env_ids: env ids
+    :param seeds: seeds
+    :param timesteps: training steps per job
+    :param job_kwargs: further :class:`Job` fields (``eval_freq``, ``n_particles``, ...)
+    :return: the jobs
+    """
+    for family in families:
+        if family not in POLICY_FAMILIES:
+            raise ValueError(f"unknown policy family {family!r}; choose from {sorted(POLICY_FAMILIES)}")
+    jobs = []
+    for seed, algo, env_id, family in product(seeds, algos, env_ids, families):
+        if algo in POLICY_FAMILIES[family][1]:
+            jobs.append(Job(algo, family, env_id, seed, timesteps, **job_kwargs))
+    if not jobs:
+        raise ValueError(f"the grid {algos} x {families} is empty: no family runs with these algorithms")
+    return jobs

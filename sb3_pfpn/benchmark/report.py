@@ -1,0 +1,190 @@
+"""Aggregating benchmark results: rliable interquartile means with bootstrap CIs, a table, PNG curves.
+
+Per (algorithm, env, policy): the IQM across seeds of the final return and of the area under
+the curve, each with a 95% bootstrap confidence interval (rliable's stratified bootstrap; with
+one task it resamples the seeds), plus the median and min-max. Across envs, where an anchor
+score exists (the rl-baselines3-zoo Gaussian results of BENCHMARKS.md), the final return divided
+by the anchor is aggregated the same way.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["ANCHORS", "aggregate", "plot_curves", "write_report"]
+
+#: rl-baselines3-zoo benchmark scores (Gaussian, tuned, gSDE, budget in steps), from BENCHMARKS.md.
+ANCHORS: dict[tuple[str, str], tuple[float, str]] = {
+    ("ppo", "HalfCheetahBulletEnv-v0"): (2925.0, "2M"),
+    ("ppo", "AntBulletEnv-v0"): (2866.0, "2M"),
+    ("ppo", "ReacherBulletEnv-v0"): (17.1, "1M"),
+    ("a2c", "HalfCheetahBulletEnv-v0"): (2107.0, "2M"),
+    ("a2c", "AntBulletEnv-v0"): (2497.0, "2M"),
+    ("a2c", "ReacherBulletEnv-v0"): (15.0, "2M"),
+    ("sac", "HalfCheetahBulletEnv-v0"): (2792.0, "1M"),
+    ("sac", "AntBulletEnv-v0"): (3073.0, "1M"),
+    ("sac", "ReacherBulletEnv-v0"): (18.1, "300k"),
+}
+_REPS = 2000
+
+
+def _iqm_ci(scores: np.ndarray, seed: int = 0) -> tuple[float, float, float]:
+    """IQM and its 95% CI of ``scores`` ``(n_runs, n_tasks)`` (rliable)."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    np.random.seed(seed)  # rliable's bootstrap draws from numpy's global generator
+    point, interval = rly.get_interval_estimates({"x": scores}, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=_REPS)
+    return float(point["x"][0]), float(interval["x"][0, 0]), float(interval["x"][1, 0])
+
+
+def aggregate(records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per-cell and cross-env statistics.
+
+    :param records: results-file records (the latest record of a key wins)
+    :return: ``{"cells": [...], "normalized": [...]}``; a cell is one (algo, env, label) with
+        its seeds, per-seed finals, IQM/CI of final return and AUC, median, min, max
+    """
+    latest = {r["key"]: r for r in records}
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
+    for r in latest.values():
+        groups[(r["job"]["algo"], r["job"]["env_id"], r["label"])].append(r)
+    cells = []
+    for (algo, env_id, label), rs in sorted(groups.items()):
+        rs.sort(key=lambda r: r["job"]["seed"])
+        finals = np.array([r["final_return"] for r in rs])
+        aucs = np.array([r["auc"] for r in rs])
+        cells.append(
+            {
+                "algo": algo,
+                "env": env_id,
+                "label": label,
+                "seeds": [r["job"]["seed"] for r in rs],
+                "timesteps": sorted({r["job"]["timesteps"] for r in rs}),
+                "finals": finals.tolist(),
+                "final_iqm": _iqm_ci(finals[:, None]),
+                "auc_iqm": _iqm_ci(aucs[:, None]),
+                "final_median": float(np.median(finals)),
+                "final_min": float(finals.min()),
+                "final_max": float(finals.max()),
+                "steps_per_s_median": float(np.median([r["steps_per_s"] for r in rs])),
+            }
+        )
+    normalized = []
+    by_algo_label: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    for cell in cells:
+        if (cell["algo"], cell["env"]) in ANCHORS:
+            by_algo_label[(cell["algo"], cell["label"])].append(cell)
+    for (algo, label), cs in sorted(by_algo_label.items()):
+        n = min(len(c["finals"]) for c in cs)  # rliable needs as many runs on every task
+        if len(cs) < 2 or n < 1:
+            continue
+        scores = np.array([[c["finals"][i] / ANCHORS[(algo, c["env"])][0] for c in cs] for i in range(n)])
+        normalized.append({"algo": algo, "label": label, "envs": [c["env"] for c in cs], "runs": n, "iqm": _iqm_ci(scores)})
+    return {"cells": cells, "normalized": normalized}
+
+
+def _fmt(stat: tuple[float, float, float], digits: int = 1) -> str:
+    return f"{stat[0]:.{digits}f} [{stat[1]:.{digits}f}, {stat[2]:.{digits}f}]"
+
+
+def write_report(records: list[dict[str, Any]], path: str | Path, title: str, command: str | None = None) -> dict[str, Any]:
+    """Write the markdown table of :func:`aggregate` (with date, machine and versions of the runs).
+
+    :param records: results-file records
+    :param path: the markdown file
+    :param title: its heading
+    :param command: the command that produced the results (shown in the file)
+    :return: the aggregate
+    """
+    stats = aggregate(records)
+    machines = sorted({f"{r['machine']['cpu_model']} ({r['machine']['cpu_count']} cores)" for r in records})
+    dates = sorted(r["machine"]["date"][:10] for r in records)
+    versions = records[-1]["machine"] if records else {}
+    lines = [f"# {title}", ""]
+    if command:
+        lines.append(f"- command: `{command}`")
+    lines += [
+        f"- runs: {len(records)}, dated {dates[0]} to {dates[-1]}" if records else "- runs: none",
+        f"- machine(s): {'; '.join(machines)}",
+        f"- versions (last run): python {versions.get('python')}, torch {versions.get('torch')}, "
+        f"stable-baselines3 {versions.get('stable_baselines3')}, gymnasium {versions.get('gymnasium')}, "
+        f"sb3_pfpn {versions.get('sb3_pfpn')}",
+        "- settings: `sb3_pfpn/benchmark/grid.py` (the same for every policy of an algorithm; each record "
+        "in the JSONL file carries its full settings)",
+        "- final = the last deterministic evaluation; AUC = area under the eval curve / timesteps; IQM with "
+        f"95% bootstrap CI (rliable, {_REPS} reps) across seeds",
+        "",
+        "| algo | env | policy | seeds | steps | final IQM [95% CI] | AUC IQM [95% CI] | final median (min to max) "
+        "| steps/s |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in stats["cells"]:
+        steps = "/".join(f"{t // 1000}k" for t in c["timesteps"])
+        lines.append(
+            f"| {c['algo']} | {c['env']} | {c['label']} | {len(c['seeds'])} | {steps} | {_fmt(c['final_iqm'])} | "
+            f"{_fmt(c['auc_iqm'])} | {c['final_median']:.1f} ({c['final_min']:.1f} to {c['final_max']:.1f}) | "
+            f"{c['steps_per_s_median']:.0f} |"
+        )
+    if stats["normalized"]:
+        lines += [
+            "",
+            "Final return divided by the rl-baselines3-zoo anchor (Gaussian, tuned, gSDE, longer budget; "
+            "BENCHMARKS.md), IQM across all runs of all listed envs:",
+            "",
+            "| algo | policy | envs | runs per env | normalized final IQM [95% CI] |",
+            "|---|---|---|---|---|",
+        ]
+        for n in stats["normalized"]:
+            envs = ", ".join(f"{e} ({ANCHORS[(n['algo'], e)][0]:g} at {ANCHORS[(n['algo'], e)][1]})" for e in n["envs"])
+            lines.append(f"| {n['algo']} | {n['label']} | {envs} | {n['runs']} | {_fmt(n['iqm'], 3)} |")
+    lines += ["", f"Table written {dt.date.today().isoformat()}.", ""]
+    Path(path).write_text("\n".join(lines), encoding="utf-8")
+    return stats
+
+
+def plot_curves(records: list[dict[str, Any]], out_dir: str | Path, prefix: str = "curves") -> list[Path]:
+    """One PNG per (algo, env): IQM across seeds of the eval return vs steps, 95% CI shaded, one line per policy.
+
+    :param records: results-file records
+    :param out_dir: folder for the PNGs
+    :param prefix: file-name prefix (``<prefix>_<algo>_<env>.png``)
+    :return: the written files
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    latest = {r["key"]: r for r in records}
+    groups: dict[tuple[str, str], dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
+    for r in latest.values():
+        groups[(r["job"]["algo"], r["job"]["env_id"])][r["label"]].append(r)
+    written = []
+    for (algo, env_id), by_label in sorted(groups.items()):
+        fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
+        for label, rs in sorted(by_label.items()):
+            grid = np.array([p["timesteps"] for p in max(rs, key=lambda r: len(r["curve"]))["curve"]], dtype=float)
+            ys = np.array(
+                [np.interp(grid, [p["timesteps"] for p in r["curve"]], [p["mean_return"] for p in r["curve"]]) for r in rs]
+            )
+            stats = np.array([_iqm_ci(ys[:, [i]]) for i in range(len(grid))])
+            (line,) = ax.plot(grid, stats[:, 0], label=f"{label} ({len(rs)} seeds)")
+            ax.fill_between(grid, stats[:, 1], stats[:, 2], color=line.get_color(), alpha=0.2)
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel("deterministic eval return")
+        ax.set_title(f"{algo.upper()} on {env_id}: IQM across seeds, 95% CI shaded")
+        ax.grid(alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        target = Path(out_dir) / f"{prefix}_{algo}_{env_id}.png"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(target)
+        plt.close(fig)
+        written.append(target)
+    return written
