@@ -1,21 +1,26 @@
 """Fixed (parameter-free) state features for linear policies: tile coding and radial basis functions.
 
 Both are SB3 ``BaseFeaturesExtractor`` subclasses, so they plug into any policy through
-``policy_kwargs=dict(features_extractor_class=TileCoding, features_extractor_kwargs=dict(...))``
-and from zoo YAML. Ranges come from the observation space; when it is unbounded, pass
-``low``/``high``.
+``policy_kwargs=dict(features_extractor_class=TileCoding, features_extractor_kwargs=dict(...))``.
+Ranges come from the observation space; when it is unbounded, pass ``low``/``high``.
+
+Zoo YAML ``policy_kwargs`` strings are ``eval``-ed inside rl_zoo3, where these classes are not
+in scope, so policies that call :func:`resolve_features_extractor` (the DPG policies) also take
+the extractor by name: ``features_extractor_class='TileCoding'`` (a key of
+:data:`FEATURES_EXTRACTORS`) or a dotted path such as ``'my_package.features.MyExtractor'``.
 """
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Sequence
 
 import gymnasium as gym
 import numpy as np
 import torch as th
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, FlattenExtractor
 
-__all__ = ["RBFFeatures", "TileCoding", "observation_range"]
+__all__ = ["FEATURES_EXTRACTORS", "RBFFeatures", "TileCoding", "observation_range", "resolve_features_extractor"]
 
 
 def observation_range(
@@ -140,3 +145,41 @@ class RBFFeatures(BaseFeaturesExtractor):
         z = (observations.unsqueeze(1) - self.centers) / self.scale  # (B, C, d)
         phi = th.exp(-0.5 * z.square().sum(-1))
         return phi / phi.sum(-1, keepdim=True).clamp_min(1e-12) if self.normalize else phi
+
+
+#: Short names accepted for ``features_extractor_class`` (e.g. from zoo YAML).
+FEATURES_EXTRACTORS: dict[str, type[BaseFeaturesExtractor]] = {
+    "TileCoding": TileCoding,
+    "RBFFeatures": RBFFeatures,
+    "FlattenExtractor": FlattenExtractor,
+}
+
+
+def resolve_features_extractor(spec: str | type[BaseFeaturesExtractor]) -> type[BaseFeaturesExtractor]:
+    """The features extractor class named by ``spec``.
+
+    :param spec: a ``BaseFeaturesExtractor`` subclass (returned as is), a key of
+        :data:`FEATURES_EXTRACTORS` (``"TileCoding"``, ``"RBFFeatures"``, ``"FlattenExtractor"``)
+        or a dotted path ``"package.module.ClassName"``
+    :return: the class
+    :raises ValueError: for an unknown name or a path that does not import
+    :raises TypeError: when the result is not a ``BaseFeaturesExtractor`` subclass
+    """
+    cls: object = spec
+    if isinstance(spec, str):
+        if spec in FEATURES_EXTRACTORS:
+            cls = FEATURES_EXTRACTORS[spec]
+        elif "." in spec:
+            module_name, _, attr = spec.rpartition(".")
+            try:
+                cls = getattr(importlib.import_module(module_name), attr)
+            except (ImportError, AttributeError) as err:
+                raise ValueError(f"features_extractor_class={spec!r} does not import: {err}") from err
+        else:
+            raise ValueError(
+                f"Unknown features_extractor_class {spec!r}: use one of {sorted(FEATURES_EXTRACTORS)}, "
+                "a dotted path 'package.module.ClassName' or the class itself"
+            )
+    if not (isinstance(cls, type) and issubclass(cls, BaseFeaturesExtractor)):
+        raise TypeError(f"features_extractor_class must be a BaseFeaturesExtractor subclass, got {cls!r}")
+    return cls

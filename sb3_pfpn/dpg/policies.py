@@ -17,6 +17,8 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, Flatten
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
+from sb3_pfpn.common.features import resolve_features_extractor
+
 __all__ = ["DPGPolicy", "LinearPolicy", "MlpPolicy"]
 
 
@@ -47,7 +49,9 @@ class DPGPolicy(BasePolicy):
     :param value_net_arch: hidden layers of the baseline (``[]``: linear in the features, with a bias)
     :param activation_fn: activation of the hidden layers
     :param actor_bias: give the actor's output layer a bias
-    :param features_extractor_class: features extractor (the actor and the baseline each get one)
+    :param features_extractor_class: features extractor (the actor and the baseline each get one): a
+        class, or its name (``"TileCoding"``, ``"RBFFeatures"``, ``"FlattenExtractor"``, or a dotted
+        path) as zoo YAML must give it; see :func:`~sb3_pfpn.common.features.resolve_features_extractor`
     :param features_extractor_kwargs: its keyword arguments
     :param normalize_images: divide image observations by 255
     """
@@ -61,7 +65,7 @@ class DPGPolicy(BasePolicy):
         value_net_arch: list[int] | None = None,
         activation_fn: type[nn.Module] = nn.Tanh,
         actor_bias: bool = True,
-        features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
+        features_extractor_class: type[BaseFeaturesExtractor] | str = FlattenExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
         normalize_images: bool = True,
     ) -> None:
@@ -72,7 +76,7 @@ class DPGPolicy(BasePolicy):
         super().__init__(
             observation_space,
             action_space,
-            features_extractor_class,
+            resolve_features_extractor(features_extractor_class),
             features_extractor_kwargs,
             normalize_images=normalize_images,
             squash_output=False,
