@@ -1,0 +1,192 @@
+"""Optuna search spaces for the zoo's ``-optimize``: the PFPN knobs next to the zoo's own, and DPG's step sizes.
+
+rl_zoo3 samples a trial with ``HYPERPARAMS_SAMPLER[algo](trial, n_actions, n_envs, additional_args)``
+and turns a stored trial's params back into hyperparameters with ``HYPERPARAMS_CONVERTER[algo]``
+(``--trial-id``). :func:`add_pfpn_search` wraps both entries of one algorithm, so the zoo's
+own search space is kept and the PFPN knobs are searched alongside it; the zoo's code is not
+touched. :func:`sample_dpg_params` is the search space of ``dpg``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+from sb3_pfpn.common.off_policy import PFPNOffPolicyMixin
+from sb3_pfpn.common.options import GAUSSIAN_ONLY_KWARGS
+from sb3_pfpn.zoo.checks import is_pfpn_policy
+
+__all__ = [
+    "ACTOR_STEP_SIZES",
+    "CRITIC_STEP_SIZES",
+    "N_PARTICLES_GRID",
+    "PFPN_PARAMS",
+    "RESAMPLE_INTERVAL_GRID",
+    "add_pfpn_search",
+    "convert_dpg_params",
+    "convert_pfpn_params",
+    "pfpn_converter",
+    "pfpn_sampler",
+    "sample_dpg_params",
+    "sample_pfpn_params",
+]
+
+if TYPE_CHECKING:  # optuna comes with rl_zoo3; importing this module does not need it
+    import optuna
+
+Sampler = Callable[["optuna.Trial", int, int, dict], dict[str, Any]]
+Converter = Callable[[dict[str, Any]], dict[str, Any]]
+
+#: Particles per action dimension (the reference uses 10 on Bullet tasks, 35 on the DeepMimic ones).
+N_PARTICLES_GRID = (5, 10, 20, 35)
+#: Acted states between two resamplings (our default is 20,000).
+RESAMPLE_INTERVAL_GRID = (2_000, 5_000, 10_000, 20_000, 50_000)
+#: The trial params that belong to the PFPN policy (``resample_threshold_scale * 1 / n_particles``
+#: is the threshold, which must lie below ``1 / n_particles``; the reference's is 0.05).
+PFPN_PARAMS = ("n_particles", "resample_interval", "resample_threshold_scale", "temperature")
+#: Log grid of the actor step size ``alpha_theta`` (and ``alpha_u``).
+ACTOR_STEP_SIZES = (1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2)
+#: Log grid of the critic step sizes ``alpha_w`` and ``alpha_v``.
+CRITIC_STEP_SIZES = (1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1)
+
+
+def _has_temperature(policy_class: type) -> bool:
+    return issubclass(policy_class, PFPNOffPolicyMixin) and not policy_class.deterministic_actor
+
+
+def convert_pfpn_params(params: dict[str, Any]) -> dict[str, Any]:
+    """PFPN trial params as ``policy_kwargs`` entries.
+
+    :param params: trial params, a subset of :data:`PFPN_PARAMS`
+    :return: ``n_particles``, ``resample_interval``, ``resample_threshold`` and ``temperature``
+        as far as given
+    """
+    kwargs = {k: params[k] for k in ("n_particles", "resample_interval", "temperature") if k in params}
+    if "resample_threshold_scale" in params:
+        kwargs["resample_threshold"] = params["resample_threshold_scale"] / params["n_particles"]
+    return kwargs
+
+
+def sample_pfpn_params(trial: optuna.Trial, policy_class: type) -> dict[str, Any]:
+    """Sample the PFPN knobs of ``policy_class``.
+
+    :param trial: the Optuna trial
+    :param policy_class: a PFPN policy class (``temperature`` only for the SAC/TQC/CrossQ actors)
+    :return: the knobs as ``policy_kwargs`` entries
+    """
+    params: dict[str, Any] = {
+        "n_particles": trial.suggest_categorical("n_particles", N_PARTICLES_GRID),
+        "resample_interval": trial.suggest_categorical("resample_interval", RESAMPLE_INTERVAL_GRID),
+        "resample_threshold_scale": trial.suggest_float("resample_threshold_scale", 0.01, 0.5, log=True),
+    }
+    if _has_temperature(policy_class):
+        params["temperature"] = trial.suggest_float("temperature", 0.1, 2.0, log=True)
+    kwargs = convert_pfpn_params(params)
+    trial.set_user_attr("resample_threshold", kwargs["resample_threshold"])
+    return kwargs
+
+
+def _merge(hyperparams: dict[str, Any], pfpn_kwargs: dict[str, Any], base_policy_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The zoo's sampled hyperparameters with the PFPN knobs in ``policy_kwargs``.
+
+    ``policy_kwargs`` is the YAML's (so ``action_range`` and the like survive), updated with the
+    zoo's sampled entries and the PFPN knobs; Gaussian-only entries are dropped.
+    """
+    policy_kwargs = {**base_policy_kwargs, **(hyperparams.get("policy_kwargs") or {}), **pfpn_kwargs}
+    for key in GAUSSIAN_ONLY_KWARGS:
+        policy_kwargs.pop(key, None)
+    return {**hyperparams, "policy_kwargs": policy_kwargs}
+
+
+def pfpn_sampler(zoo_sampler: Sampler, policy_class: type, base_policy_kwargs: dict[str, Any] | None = None) -> Sampler:
+    """The zoo's sampler with the PFPN knobs added.
+
+    :param zoo_sampler: an rl_zoo3 sampler, e.g. ``sample_ppo_params``
+    :param policy_class: the PFPN policy class of the run
+    :param base_policy_kwargs: the YAML's ``policy_kwargs`` (evaluated)
+    :return: a sampler with the zoo's signature
+    """
+    base = dict(base_policy_kwargs or {})
+
+    def sampler(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+        hyperparams = zoo_sampler(trial, n_actions, n_envs, additional_args)
+        return _merge(hyperparams, sample_pfpn_params(trial, policy_class), base)
+
+    sampler.zoo_function = zoo_sampler  # type: ignore[attr-defined]
+    return sampler
+
+
+def pfpn_converter(
+    zoo_converter: Converter, policy_class: type, base_policy_kwargs: dict[str, Any] | None = None
+) -> Converter:
+    """The zoo's converter of stored trial params, PFPN params going to ``policy_kwargs``.
+
+    :param zoo_converter: an rl_zoo3 converter, e.g. ``convert_onpolicy_params``
+    :param policy_class: the PFPN policy class of the run
+    :param base_policy_kwargs: the YAML's ``policy_kwargs`` (evaluated)
+    :return: a converter with the zoo's signature
+    """
+    base = dict(base_policy_kwargs or {})
+    del policy_class  # the params say which knobs were searched
+
+    def converter(params: dict[str, Any]) -> dict[str, Any]:
+        rest = {k: v for k, v in params.items() if k not in PFPN_PARAMS}
+        pfpn = {k: v for k, v in params.items() if k in PFPN_PARAMS}
+        return _merge(zoo_converter(rest), convert_pfpn_params(pfpn), base)
+
+    converter.zoo_function = zoo_converter  # type: ignore[attr-defined]
+    return converter
+
+
+def add_pfpn_search(algo: str, policy_class: type, base_policy_kwargs: dict[str, Any] | None = None) -> bool:
+    """Make ``-optimize`` (and ``--trial-id``) of ``algo`` search the PFPN knobs of ``policy_class``.
+
+    Wraps ``rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER[algo]`` and ``HYPERPARAMS_CONVERTER[algo]``
+    (again on a second call, never twice). A non-PFPN policy leaves the zoo's entries as they are.
+
+    :param algo: the zoo algorithm name
+    :param policy_class: the run's policy class
+    :param base_policy_kwargs: the YAML's ``policy_kwargs`` (evaluated), kept under the sampled ones
+    :return: whether the entries now search the PFPN knobs
+    """
+    from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
+
+    if algo not in HYPERPARAMS_SAMPLER:
+        return False
+    zoo_sampler = getattr(HYPERPARAMS_SAMPLER[algo], "zoo_function", HYPERPARAMS_SAMPLER[algo])
+    zoo_converter = getattr(HYPERPARAMS_CONVERTER[algo], "zoo_function", HYPERPARAMS_CONVERTER[algo])
+    if not is_pfpn_policy(policy_class):
+        HYPERPARAMS_SAMPLER[algo], HYPERPARAMS_CONVERTER[algo] = zoo_sampler, zoo_converter
+        return False
+    HYPERPARAMS_SAMPLER[algo] = pfpn_sampler(zoo_sampler, policy_class, base_policy_kwargs)
+    HYPERPARAMS_CONVERTER[algo] = pfpn_converter(zoo_converter, policy_class, base_policy_kwargs)
+    return True
+
+
+def sample_dpg_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Sampler for DPG: the four step sizes on log grids and the natural actor step.
+
+    :param trial: the Optuna trial
+    :param n_actions: action dimension (unused, the zoo's signature)
+    :param n_envs: number of envs (unused, the zoo's signature)
+    :param additional_args: the zoo's extra arguments (unused)
+    :return: DPG hyperparameters
+    """
+    return convert_dpg_params(
+        {
+            "alpha_theta": trial.suggest_categorical("alpha_theta", ACTOR_STEP_SIZES),
+            "alpha_w": trial.suggest_categorical("alpha_w", CRITIC_STEP_SIZES),
+            "alpha_v": trial.suggest_categorical("alpha_v", CRITIC_STEP_SIZES),
+            "alpha_u": trial.suggest_categorical("alpha_u", ACTOR_STEP_SIZES),
+            "natural": trial.suggest_categorical("natural", [False, True]),
+        }
+    )
+
+
+def convert_dpg_params(params: dict[str, Any]) -> dict[str, Any]:
+    """DPG trial params as hyperparameters (they are DPG's own argument names).
+
+    :param params: the trial params
+    :return: a copy
+    """
+    return dict(params)

@@ -1,0 +1,115 @@
+"""``python -m sb3_pfpn.zoo.train`` (``sb3-pfpn-train``): rl_zoo3's train script, knowing ``dpg``, checked first.
+
+It takes exactly ``python -m rl_zoo3.train``'s arguments. Before handing over to
+``rl_zoo3.train.train()`` it imports ``sb3_pfpn`` (policy aliases, the package's envs: no
+``--gym-packages sb3_pfpn`` needed), adds ``dpg`` to the zoo's tables, imports the
+``--gym-packages``, reads the hyperparameter entry as the zoo will and refuses bad input with
+a clear message (:func:`~sb3_pfpn.zoo.checks.check_hyperparams`), and makes ``-optimize``
+search the PFPN knobs when the entry's policy is a PFPN policy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import Any
+
+from sb3_pfpn.zoo import add_dpg_to_zoo
+from sb3_pfpn.zoo.checks import (
+    check_algo,
+    check_env_id,
+    check_hyperparams,
+    eval_policy_kwargs,
+    load_hyperparams,
+    resolve_policy,
+)
+from sb3_pfpn.zoo.optimize import add_pfpn_search
+
+__all__ = ["import_gym_packages", "parse_zoo_train_args", "prepare_zoo_train", "train"]
+
+
+def parse_zoo_train_args(argv: list[str]) -> argparse.Namespace:
+    """The zoo train arguments the checks need, parsed as ``rl_zoo3.train`` parses them; others are left alone.
+
+    :param argv: the command-line arguments (without the program name)
+    :return: ``algo``, ``env``, ``conf_file``, ``gym_packages``, ``hyperparams``, ``n_timesteps``,
+        ``optimize_hyperparameters``, ``storage``, ``study_name``, ``trial_id``
+    """
+    from rl_zoo3.utils import StoreDict
+
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--algo", default="ppo", type=str)
+    parser.add_argument("--env", type=str, default="CartPole-v1")
+    parser.add_argument("-conf", "--conf-file", type=str, default=None)
+    parser.add_argument("--gym-packages", type=str, nargs="+", default=[])
+    parser.add_argument("-params", "--hyperparams", type=str, nargs="+", action=StoreDict)
+    parser.add_argument("-n", "--n-timesteps", default=-1, type=int)
+    parser.add_argument("-optimize", "--optimize-hyperparameters", action="store_true", default=False)
+    parser.add_argument("--storage", type=str, default=None)
+    parser.add_argument("--study-name", type=str, default=None)
+    parser.add_argument("--trial-id", type=int)
+    return parser.parse_known_args(argv)[0]
+
+
+def import_gym_packages(packages: list[str]) -> None:
+    """Import the ``--gym-packages`` (and the zoo's own env registrations) as the zoo does.
+
+    :param packages: module names
+    """
+    import rl_zoo3.import_envs  # noqa: F401  (PyBullet and the zoo's NoVel envs)
+
+    for name in packages:
+        try:
+            importlib.import_module(name)
+        except ImportError as error:
+            raise ValueError(f"Cannot import --gym-packages {name!r}: {error}. Install it or fix the name.") from error
+
+
+def prepare_zoo_train(argv: list[str]) -> dict[str, Any]:
+    """Everything the package adds before the zoo trains: tables, env packages, checks, PFPN search.
+
+    :param argv: the command-line arguments (without the program name)
+    :return: the hyperparameter entry as read from the YAML (overrides applied)
+    :raises ValueError: on bad input, before anything is created
+    """
+    add_dpg_to_zoo()
+    args = parse_zoo_train_args(argv)
+    algo_class = check_algo(args.algo)
+    import_gym_packages(args.gym_packages)
+    check_env_id(args.env)
+    hyperparams = load_hyperparams(args.algo, args.env, args.conf_file, args.hyperparams)
+    check_hyperparams(hyperparams, args.algo, args.env, n_timesteps=args.n_timesteps)
+    if args.optimize_hyperparameters:
+        from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
+
+        if args.algo not in HYPERPARAMS_SAMPLER:
+            samplers = ", ".join(sorted(HYPERPARAMS_SAMPLER))
+            raise ValueError(f"rl_zoo3 has no hyperparameter sampler for {args.algo!r} (samplers: {samplers}).")
+    policy_class = resolve_policy(hyperparams["policy"], algo_class)
+    add_pfpn_search(args.algo, policy_class, eval_policy_kwargs(hyperparams.get("policy_kwargs")))
+    return hyperparams
+
+
+def train(argv: list[str] | None = None) -> None:
+    """Check the run, then run ``rl_zoo3.train.train()`` on the same arguments.
+
+    :param argv: the arguments (default: ``sys.argv[1:]``)
+    """
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not {"-h", "--help"} & set(argv):
+        try:
+            prepare_zoo_train(argv)
+        except ValueError as error:
+            raise SystemExit(f"sb3-pfpn-train: error: {error}") from None
+    from rl_zoo3.train import train as zoo_train
+
+    program, sys.argv = sys.argv, [sys.argv[0], *argv]
+    try:
+        zoo_train()
+    finally:
+        sys.argv = program
+
+
+if __name__ == "__main__":
+    train()
