@@ -37,7 +37,7 @@
 #   Never run; a neural compatible critic with these step sizes is a guess, not a recommendation.
 #
 # For a neural actor on pendulum instead of the linear one:
-#   --hyperparams policy:"'MlpPolicy'" policy_kwargs:"dict()" normalize:true
+#   --hyperparams policy:"'MlpPolicy'" policy_kwargs:"dict()" normalize:True
 
 # --- the paper's section 5.2: linear actor on tile coding -----------------------------------
 MountainCarContinuous-v0: &tile-coded
