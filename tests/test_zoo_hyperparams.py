@@ -19,6 +19,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import pybullet_envs_gymnasium  # noqa: F401  (registers the *BulletEnv-v0 ids)
 import pytest
 import yaml
 from sb3_contrib import TQC
@@ -37,9 +38,7 @@ from sb3_pfpn.td3.policies import PFPNTD3Policy
 from sb3_pfpn.tqc.policies import PFPNTQCPolicy
 from sb3_pfpn.train import PPO_REFERENCE_KWARGS
 
-rl_zoo3 = pytest.importorskip("rl_zoo3")
-pytest.importorskip("pybullet_envs_gymnasium")
-import pybullet_envs_gymnasium  # noqa: E402, F401  (registers the *BulletEnv-v0 ids)
+rl_zoo3 = pytest.importorskip("rl_zoo3", reason="the zoo extra is not installed")
 from rl_zoo3 import exp_manager  # noqa: E402
 
 from sb3_pfpn.zoo import add_dpg_to_zoo  # noqa: E402
