@@ -17,7 +17,7 @@ $(STAMP): setup.cfg pyproject.toml
 	$(PY) -m pip install --upgrade pip
 	# torch first, pinned to the CPU build on local disk (an unpinned resolution pulls CUDA).
 	$(PY) -m pip install torch==2.13.0
-	$(PY) -m pip install -e ".[extra,zoo,tests,docs]"
+	$(PY) -m pip install -e ".[extra,zoo,bench,tests,docs]"
 	touch $(STAMP)
 
 install: $(STAMP)

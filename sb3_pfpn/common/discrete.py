@@ -74,6 +74,8 @@ class DiscretizedDistribution(MultiCategoricalDistribution):
         self.action_dim = len(low)
         self._low = th.as_tensor(low, dtype=th.float32)
         self._step = th.as_tensor((high - low) / (n_bins - 1), dtype=th.float32)
+        self._table = th.as_tensor(uniform_bins(low, high, n_bins), dtype=th.float32)  # (m, n_bins)
+        self._dims = th.arange(self.action_dim)
 
     def proba_distribution_net(self, latent_dim: int) -> nn.Module:
         """The logits layer: ``(B, latent_dim) -> (B, m * n_bins)``."""
@@ -82,13 +84,15 @@ class DiscretizedDistribution(MultiCategoricalDistribution):
     def proba_distribution(self, action_logits: th.Tensor) -> DiscretizedDistribution:  # type: ignore[override]
         """Set the logits ``(B, m * n_bins)``."""
         if self._low.device != action_logits.device:
-            self._low, self._step = self._low.to(action_logits.device), self._step.to(action_logits.device)
+            device = action_logits.device
+            self._low, self._step = self._low.to(device), self._step.to(device)
+            self._table, self._dims = self._table.to(device), self._dims.to(device)
         self.distribution = Categorical(logits=action_logits.view(-1, self.action_dim, self.n_bins))
         return self
 
     def bins_to_actions(self, bins: th.Tensor) -> th.Tensor:
-        """Bin indices ``(B, m)`` (int) to action values ``(B, m)`` (float)."""
-        return self._low + bins.to(self._low.dtype) * self._step
+        """Bin indices ``(B, m)`` (int) to action values ``(B, m)`` (float32, exactly the bin table's)."""
+        return self._table[self._dims, bins]
 
     def actions_to_bins(self, actions: th.Tensor) -> th.Tensor:
         """Action values ``(B, m)`` to the indices ``(B, m)`` of their nearest bins (clipped into range)."""

@@ -1,0 +1,122 @@
+"""The benchmark runner on a tiny real grid, and its pieces."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sb3_pfpn.benchmark import Job, aggregate, expand_grid, load_records
+from sb3_pfpn.benchmark.run import auc
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "sb3_pfpn.benchmark", *args], capture_output=True, text=True, cwd=cwd, check=False
+    )
+
+
+def test_tiny_grid_runs_skips_and_draws(tmp_path: Path) -> None:
+    results = tmp_path / "tiny.jsonl"
+    grid = ["--policies", "gaussian", "pfpn", "--envs", "Pendulum-v1", "--seeds", "0", "--timesteps", "2048"]
+    grid += ["--eval-freq", "1024", "--eval-episodes", "1", "--results", str(results)]
+    first = _cli("run", *grid, "--workers", "2", cwd=tmp_path)
+    assert first.returncode == 0, first.stdout + first.stderr
+    records = load_records(results)
+    assert sorted(r["label"] for r in records) == ["gaussian", "pfpn10"]
+    for r in records:
+        assert [p["timesteps"] for p in r["curve"]] == [0, 1024, 2048]  # one 2048-step PPO rollout
+        assert r["settings"]["hyperparams"]["n_steps"] == 2048  # the PPO settings of the grid
+        assert r["final_return"] == r["curve"][-1]["mean_return"] < 0  # Pendulum returns are negative
+    png = tmp_path / "tiny_ppo_Pendulum-v1.png"
+    assert png.read_bytes()[:8] == PNG_MAGIC
+    table = (tmp_path / "tiny.md").read_text(encoding="utf-8")
+    assert "| ppo | Pendulum-v1 | gaussian | 1 |" in table and "| ppo | Pendulum-v1 | pfpn10 | 1 |" in table
+    # rerun: both jobs are skipped, nothing is appended
+    again = _cli("run", *grid, "--workers", "2", cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert "0 jobs to run, 2 already in" in again.stdout
+    assert len(load_records(results)) == 2
+    # the jobs listing of a larger grid (seeds 0 and 1) prints only the missing jobs, as command lines
+    listing = _cli("jobs", *grid[:6], "0", "1", *grid[7:], cwd=tmp_path)
+    lines = listing.stdout.strip().splitlines()
+    assert len(lines) == 2 and all("--seed 1" in line and " job " in line for line in lines)
+
+
+def test_grid_expansion_and_keys() -> None:
+    jobs = expand_grid(["ppo", "sac"], ["gaussian", "discrete", "pfpn"], ["Pendulum-v1"], [0, 1], 1000)
+    # DISCRETE has no SAC policy: left out of SAC's jobs
+    assert len(jobs) == 2 * (3 + 2)
+    assert not any(j.algo == "sac" and j.family == "discrete" for j in jobs)
+    assert [j.seed for j in jobs[:5]] == [0] * 5  # seeds outermost
+    assert len({j.key for j in jobs}) == len(jobs)
+    base = Job("ppo", "pfpn", "Pendulum-v1", 0, 1000)
+    assert base.key == Job("ppo", "pfpn", "Pendulum-v1", 0, 1000).key
+    assert base.key != Job("ppo", "pfpn", "Pendulum-v1", 0, 1000, n_particles=5).key
+    assert base.key != Job("ppo", "pfpn", "Pendulum-v1", 0, 1000, eval_episodes=3).key
+    # n_bins does not touch a PFPN job's settings
+    assert base.key == Job("ppo", "pfpn", "Pendulum-v1", 0, 1000, n_bins=3).key
+    assert base.settings()["policy_kwargs"]["n_particles"] == 10
+    assert Job("ppo", "discrete", "Pendulum-v1", 0, 1000).label == "discrete11"
+
+
+def test_bad_jobs_are_refused() -> None:
+    with pytest.raises(ValueError, match="does not run with 'sac'"):
+        Job("sac", "discrete", "Pendulum-v1", 0, 1000)
+    with pytest.raises(ValueError, match="unknown policy family 'beta'"):
+        expand_grid(["ppo"], ["beta"], ["Pendulum-v1"], [0], 1000)
+    with pytest.raises(ValueError, match="timesteps must be a positive integer"):
+        Job("ppo", "pfpn", "Pendulum-v1", 0, 0)
+    with pytest.raises(ValueError, match="not registered"):
+        from sb3_pfpn.benchmark.run import build_model
+
+        build_model(Job("ppo", "pfpn", "NoSuchEnv-v0", 0, 10))
+
+
+def test_corrupt_results_file_is_reported_and_kept(tmp_path: Path) -> None:
+    path = tmp_path / "r.jsonl"
+    content = json.dumps({"key": "a"}) + "\n{not json\n"
+    path.write_text(content, encoding="utf-8")
+    with pytest.raises(ValueError, match=r"r.jsonl:2 is not valid JSON"):
+        load_records(path)
+    assert path.read_text(encoding="utf-8") == content
+
+
+def _record(label: str, seed: int, final: float, env: str = "HalfCheetahBulletEnv-v0") -> dict:
+    return {
+        "key": f"ppo/{label}/{env}/seed{seed}/x",
+        "label": label,
+        "job": {"algo": "ppo", "env_id": env, "seed": seed, "timesteps": 1000},
+        "curve": [{"timesteps": 0, "mean_return": 0.0}, {"timesteps": 1000, "mean_return": final}],
+        "final_return": final,
+        "auc": final / 2,
+        "steps_per_s": 100.0,
+    }
+
+
+def test_aggregate_iqm_and_anchor_normalisation() -> None:
+    finals = [1.0, 2.0, 3.0, 100.0]  # IQM: the middle two -> 2.5 (the outlier does not count)
+    records = [_record("pfpn10", s, f) for s, f in enumerate(finals)]
+    records += [_record("pfpn10", s, 2 * 17.1, env="ReacherBulletEnv-v0") for s in range(4)]
+    stats = aggregate(records)
+    cheetah = next(c for c in stats["cells"] if c["env"] == "HalfCheetahBulletEnv-v0")
+    assert cheetah["final_iqm"][0] == pytest.approx(2.5)
+    assert cheetah["final_iqm"][1] <= 2.5 <= cheetah["final_iqm"][2]
+    assert cheetah["auc_iqm"][0] == pytest.approx(1.25)
+    assert cheetah["final_median"] == 2.5 and cheetah["final_max"] == 100.0
+    # normalised by the zoo anchors (2925 and 17.1): Reacher runs score 2.0 each
+    (norm,) = stats["normalized"]
+    scores = sorted([f / 2925.0 for f in finals] + [2.0] * 4)
+    assert norm["iqm"][0] == pytest.approx(np.mean(scores[2:6]))
+
+
+def test_auc_is_the_time_average() -> None:
+    points = [(0, 0.0), (10, 10.0), (20, 10.0)]
+    curve = [{"timesteps": t, "mean_return": y} for t, y in points]
+    assert auc(curve) == pytest.approx((50 + 100) / 20)
