@@ -4,8 +4,8 @@
 #       --gym-packages sb3_pfpn pybullet_envs_gymnasium --conf-file zoo_hyperparams/ppo.yml
 #
 # Where the values come from. NOTHING HERE HAS BEEN TUNED BY THIS PROJECT: the values are
-# copied from the two sources below, and only `Pendulum-v1` has been run with them so far
-# (benchmarks/results/learning_ppo_Pendulum-v1.md, 100k steps, 5 seeds).
+# copied from the two sources below; only `Pendulum-v1` has been run with (nearly) these values
+# so far (benchmarks/results/learning_ppo_Pendulum-v1.md, 100k steps, 5 seeds; see below).
 #
 # - PyBullet tasks (HalfCheetah, Ant, Reacher, InvertedDoublePendulum, Humanoid): the PFPN
 #   reference implementation's PPO Bullet settings (Xu & Karamouzas, arXiv 2003.06959; the same
@@ -20,7 +20,9 @@
 # - Pendulum-v1, MountainCarContinuous-v0 (no reference settings): rl_zoo3 2.9.2's
 #   hyperparams/ppo.yml entries, with gSDE dropped (`use_sde`, `sde_sample_freq`; PFPN has no
 #   gSDE and refuses use_sde=True) and the Gaussian-only `log_std_init` dropped from
-#   policy_kwargs; `n_particles=10` added. Pendulum-v1 is scripts/compare_learning.py's setting.
+#   policy_kwargs; `n_particles=10` added. scripts/compare_learning.py ran Pendulum-v1 with these
+#   values plus VecNormalize on observations and rewards; the zoo's entry, and so this one, has no
+#   `normalize` (add `normalize: true` to match that run).
 #   The zoo's mountain car entry relies on gSDE for exploration: without it, expect it not to
 #   reach the goal in the zoo's 20k-step budget (not run here).
 #
