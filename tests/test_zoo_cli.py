@@ -23,7 +23,9 @@ from sb3_pfpn import DPG, PFPNActorCriticPolicy
 from sb3_pfpn.sac.policies import PFPNSACPolicy
 from sb3_pfpn.td3.policies import PFPNTD3Policy
 from sb3_pfpn.zoo import add_dpg_to_zoo, add_pfpn_search, check_hyperparams, load_hyperparams, sample_dpg_params
+from sb3_pfpn.zoo.enjoy import enjoy
 from sb3_pfpn.zoo.optimize import ACTOR_STEP_SIZES, CRITIC_STEP_SIZES, PFPN_PARAMS, sample_pfpn_params
+from sb3_pfpn.zoo.train import parse_zoo_train_args, train
 
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "CUDA_VISIBLE_DEVICES": "", "PYTHONWARNINGS": "ignore"}
 QUIET = ["--num-threads", "1", "--eval-freq", "-1", "--verbose", "0", "-f", "logs"]
@@ -329,3 +331,17 @@ def test_load_hyperparams_reads_the_entry_as_the_zoo_does(tmp_path: Path) -> Non
         load_hyperparams("sac", "Pendulum-v1", str(tmp_path / "missing.yml"))
     with pytest.raises(ValueError, match="ships no hyperparameters for 'dpg': pass --conf-file"):
         load_hyperparams("dpg", "Pendulum-v1")
+
+
+def test_entry_points_parse_as_the_zoo_and_exit_with_the_message() -> None:
+    argv = ["--seed", "3", "--algo", "sac", "-params", "learning_rate:0.01", "tau:0.02", "--env", "Pendulum-v1", "-n", "9"]
+    args = parse_zoo_train_args(argv)
+    assert (args.algo, args.env, args.conf_file) == ("sac", "Pendulum-v1", None)
+    assert args.hyperparams == {"learning_rate": 0.01, "tau": 0.02}  # the zoo's StoreDict parsing
+    assert not args.optimize_hyperparameters
+    with pytest.raises(SystemExit, match="sb3-pfpn-train: error: Unknown algorithm 'ppx'"):
+        train(["--algo", "ppx", "--env", "Pendulum-v1"])
+    with pytest.raises(SystemExit, match="sb3-pfpn-enjoy: error: Environment 'Nope-v0' is not registered"):
+        enjoy(["--algo", "dpg", "--env", "Nope-v0"])
+    with pytest.raises(SystemExit, match="Cannot import --gym-packages 'no_such_module'"):
+        enjoy(["--algo", "dpg", "--env", "Pendulum-v1", "--gym-packages", "no_such_module"])

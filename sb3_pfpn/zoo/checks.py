@@ -291,7 +291,7 @@ def _check_policy_kwargs(policy_class: type[BasePolicy], policy_kwargs: dict[str
         raise ValueError(f"Bad policy_kwargs for {owner}: {error}") from error
 
 
-def check_hyperparams(hyperparams: dict[str, Any], algo: str, env_id: str, n_timesteps: int = -1) -> None:
+def check_hyperparams(hyperparams: dict[str, Any], algo: str, env_id: str) -> None:
     """Refuse a zoo hyperparameter entry that would fail (or silently misbehave) once training starts.
 
     Checks the algorithm name, that ``env_id`` is registered, that every key is either the
@@ -302,7 +302,6 @@ def check_hyperparams(hyperparams: dict[str, Any], algo: str, env_id: str, n_tim
     :param hyperparams: the entry as :func:`load_hyperparams` returns it (unprocessed)
     :param algo: the zoo algorithm name (``ppo``, ``sac``, ``dpg``, ...)
     :param env_id: the env id
-    :param n_timesteps: the ``-n`` value (``> 0`` makes the YAML's ``n_timesteps`` optional)
     :raises ValueError: naming the problem and the fix
     """
     algo_class = check_algo(algo)
@@ -322,8 +321,8 @@ def check_hyperparams(hyperparams: dict[str, Any], algo: str, env_id: str, n_tim
         )
     if "policy" not in hyperparams:
         raise ValueError(f"{where} have no 'policy' key: add e.g. policy: 'PFPNMlpPolicy'.")
-    if "n_timesteps" not in hyperparams and n_timesteps <= 0:
-        raise ValueError(f"{where} have no 'n_timesteps' key: add one, or pass -n/--n-timesteps.")
+    if "n_timesteps" not in hyperparams:  # rl_zoo3 2.9 deletes the key even when -n overrides it
+        raise ValueError(f"{where} have no 'n_timesteps' key: add one (the zoo needs it even when -n is given).")
     if hyperparams.get("noise_type") is not None and "noise_std" not in hyperparams:
         raise ValueError(f"{where} set noise_type without noise_std: add e.g. noise_std: 0.1.")
     if "noise_std" in hyperparams and hyperparams.get("noise_type") is None:

@@ -33,8 +33,7 @@ def parse_zoo_train_args(argv: list[str]) -> argparse.Namespace:
     """The zoo train arguments the checks need, parsed as ``rl_zoo3.train`` parses them; others are left alone.
 
     :param argv: the command-line arguments (without the program name)
-    :return: ``algo``, ``env``, ``conf_file``, ``gym_packages``, ``hyperparams``, ``n_timesteps``,
-        ``optimize_hyperparameters``, ``storage``, ``study_name``, ``trial_id``
+    :return: ``algo``, ``env``, ``conf_file``, ``gym_packages``, ``hyperparams`` and ``optimize_hyperparameters``
     """
     from rl_zoo3.utils import StoreDict
 
@@ -44,11 +43,7 @@ def parse_zoo_train_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("-conf", "--conf-file", type=str, default=None)
     parser.add_argument("--gym-packages", type=str, nargs="+", default=[])
     parser.add_argument("-params", "--hyperparams", type=str, nargs="+", action=StoreDict)
-    parser.add_argument("-n", "--n-timesteps", default=-1, type=int)
     parser.add_argument("-optimize", "--optimize-hyperparameters", action="store_true", default=False)
-    parser.add_argument("--storage", type=str, default=None)
-    parser.add_argument("--study-name", type=str, default=None)
-    parser.add_argument("--trial-id", type=int)
     return parser.parse_known_args(argv)[0]
 
 
@@ -79,7 +74,7 @@ def prepare_zoo_train(argv: list[str]) -> dict[str, Any]:
     import_gym_packages(args.gym_packages)
     check_env_id(args.env)
     hyperparams = load_hyperparams(args.algo, args.env, args.conf_file, args.hyperparams)
-    check_hyperparams(hyperparams, args.algo, args.env, n_timesteps=args.n_timesteps)
+    check_hyperparams(hyperparams, args.algo, args.env)
     if args.optimize_hyperparameters:
         from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
 
