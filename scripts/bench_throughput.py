@@ -21,13 +21,9 @@ Examples::
 from __future__ import annotations
 
 import argparse
-import datetime as dt
 import json
 import os
-import platform
-import shlex
 import statistics
-import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -36,13 +32,12 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pybullet_envs_gymnasium  # noqa: F401  (registers the Bullet envs)
-import stable_baselines3
 import torch as th
 from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.noise import NormalActionNoise
 
-import sb3_pfpn
+from sb3_pfpn.benchmark.run import machine_info
 
 #: PPO settings shared by every config (PFPN.md §6, the reference's Bullet PPO); SB3 defaults otherwise
 #: (clip_range 0.2, ent_coef 0.0, vf_coef 0.5, normalize_advantage True, ortho_init True), one env.
@@ -87,30 +82,6 @@ class Config:
     name: str
     policy: str
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
-
-
-def machine_info() -> dict[str, Any]:
-    """CPU model and count, Python / torch / SB3 / sb3_pfpn versions, date and the exact command line."""
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {
-        "cpu_model": cpu,
-        "cpu_count": os.cpu_count(),
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "torch": th.__version__,
-        "stable_baselines3": stable_baselines3.__version__,
-        "gymnasium": gym.__version__,
-        "sb3_pfpn": sb3_pfpn.__version__,
-        "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
-        "command": shlex.join([sys.executable, *sys.argv]),
-    }
 
 
 def make_configs(particles: list[int]) -> list[Config]:

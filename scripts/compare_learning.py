@@ -39,15 +39,13 @@ from typing import Any
 import matplotlib
 import numpy as np
 import torch as th
-from bench_throughput import machine_info
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.vec_env import VecNormalize, sync_envs_normalization
+from stable_baselines3.common.vec_env import VecNormalize
 
 import sb3_pfpn  # noqa: F401  (registers PFPNMlpPolicy)
+from sb3_pfpn.benchmark.run import PeriodicEval, auc, machine_info
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -77,51 +75,6 @@ ALGOS: dict[str, tuple[type[BaseAlgorithm], dict[str, Any], int, bool]] = {
 }
 #: ``--policies`` name -> SB3 policy alias; ``pfpn`` also gets ``n_particles``.
 POLICIES: dict[str, str] = {"gaussian": "MlpPolicy", "pfpn": "PFPNMlpPolicy"}
-
-
-class PeriodicEval(BaseCallback):
-    """Deterministic evaluation on a separate ``VecNormalize`` env at step 0 and every ``eval_freq`` steps.
-
-    :param eval_env: the evaluation env (``training=False, norm_reward=False``)
-    :param eval_freq: env steps (all training envs together) between evaluations
-    :param n_episodes: episodes per evaluation
-    """
-
-    def __init__(self, eval_env: Any, eval_freq: int, n_episodes: int) -> None:
-        super().__init__()
-        self.eval_env, self.eval_freq, self.n_episodes = eval_env, eval_freq, n_episodes
-        self.next_eval = 0
-        self.curve: list[dict[str, float]] = []
-
-    def evaluate(self) -> None:
-        """Copy the training normalisation statistics over and record one evaluation."""
-        sync_envs_normalization(self.training_env, self.eval_env)
-        returns, _ = evaluate_policy(
-            self.model, self.eval_env, self.n_episodes, deterministic=True, return_episode_rewards=True
-        )
-        self.curve.append(
-            {"timesteps": self.num_timesteps, "mean_return": float(np.mean(returns)), "std_return": float(np.std(returns))}
-        )
-        self.next_eval += self.eval_freq
-
-    def _on_training_start(self) -> None:
-        self.evaluate()
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps >= self.next_eval:
-            self.evaluate()
-        return True
-
-    def _on_training_end(self) -> None:
-        if self.curve[-1]["timesteps"] != self.num_timesteps:
-            self.evaluate()
-
-
-def auc(curve: list[dict[str, float]]) -> float:
-    """Time-averaged mean eval return: trapezoidal area under the curve over its timestep span."""
-    x = np.array([p["timesteps"] for p in curve], dtype=float)
-    y = np.array([p["mean_return"] for p in curve], dtype=float)
-    return float(np.sum((y[1:] + y[:-1]) / 2 * np.diff(x)) / (x[-1] - x[0]))
 
 
 def policy_label(policy: str, n_particles: int) -> str:

@@ -278,3 +278,14 @@ def test_divergence_is_reported_clearly() -> None:
     model = DPG("LinearPolicy", env, alpha_theta=1e6, alpha_w=1e6, alpha_v=1e6, seed=0)
     with pytest.raises(RuntimeError, match=r"DPG diverged.*Reduce alpha_theta"):
         model.learn(2000)
+
+
+def test_load_without_env_predicts_like_the_saved_model(tmp_path: Path) -> None:
+    """``DPG.load(path)`` with no env (the README's example) restores the actor."""
+    model = DPG("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[8], value_net_arch=[8]), seed=0)
+    model.learn(50)
+    model.save(tmp_path / "dpg")
+    loaded = DPG.load(tmp_path / "dpg")
+    obs = np.random.default_rng(0).normal(size=(4, 3)).astype(np.float32)
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+    assert th.equal(loaded.policy.w, model.policy.w)

@@ -165,15 +165,16 @@ class DPG(OffPolicyAlgorithm):
             supported_action_spaces=None,  # checked below, with a clear TypeError instead of SB3's assert
             support_multi_env=not incremental,
         )
-        if not isinstance(self.action_space, spaces.Box):
-            raise TypeError(
-                f"DPG needs a continuous 1-D spaces.Box action space (its actor is deterministic), got {self.action_space!r}"
-            )
         self._trained_upto = 0
         if _init_setup_model:
             self._setup_model()
 
     def _setup_model(self) -> None:
+        # Here rather than in __init__: DPG.load without an env sets the action space only now.
+        if not isinstance(self.action_space, spaces.Box):
+            raise TypeError(
+                f"DPG needs a continuous 1-D spaces.Box action space (its actor is deterministic), got {self.action_space!r}"
+            )
         super()._setup_model()
         self._alpha_fns = {k: _schedule(getattr(self, k)) for k in ("alpha_theta", "alpha_w", "alpha_v", "alpha_u")}
         if self.action_noise is None:
