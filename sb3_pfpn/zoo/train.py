@@ -92,6 +92,7 @@ def train(argv: list[str] | None = None) -> None:
     :param argv: the arguments (default: ``sys.argv[1:]``)
     """
     argv = sys.argv[1:] if argv is None else list(argv)
+    add_dpg_to_zoo()  # also for --help, which lists the algorithms
     if not {"-h", "--help"} & set(argv):
         try:
             prepare_zoo_train(argv)
