@@ -32,7 +32,7 @@ def test_tiny_grid_runs_skips_and_draws(tmp_path: Path) -> None:
     assert sorted(r["label"] for r in records) == ["gaussian", "pfpn10"]
     for r in records:
         assert [p["timesteps"] for p in r["curve"]] == [0, 1024, 2048]  # one 2048-step PPO rollout
-        assert r["settings"]["hyperparams"]["n_steps"] == 2048  # the PPO settings of the grid
+        assert r["settings"]["hyperparams"]["n_steps"] * r["settings"]["n_envs"] == 2048  # the grid's PPO rollout
         assert r["final_return"] == r["curve"][-1]["mean_return"] < 0  # Pendulum returns are negative
     png = tmp_path / "tiny_ppo_Pendulum-v1.png"
     assert png.read_bytes()[:8] == PNG_MAGIC

@@ -3,11 +3,15 @@
 Every policy family of one algorithm trains with the same hyperparameters; only the policy
 alias and its own knobs (``n_particles`` for PFPN, ``n_bins`` for DISCRETE) differ. The
 settings are the PFPN reference's for the Bullet tasks (spec/PFPN.md §6): separate actor and
-critic MLPs [256, 256], ReLU, orthogonal init, gamma 0.99, lr 3e-4; PPO with 2048-step
+critic MLPs [256, 256], ReLU, orthogonal init, gamma 0.99, lr 3e-4; PPO with 2048-transition
 rollouts, minibatch 128, 10 epochs, clip 0.2, GAE 0.95, advantage normalisation, grad-norm
 clip 1.0; SAC with batch 256, buffer 1e6, one gradient step per env step. Observations and
 (on-policy) rewards are normalised with ``VecNormalize``, as rl-baselines3-zoo does for the
 Bullet tasks.
+
+Deviation: PPO collects its 2048 transitions as 8 envs x 256 steps, not 1 env x 2048 steps.
+On the 2-core machine that is about twice the throughput (603 vs 323 steps/s measured side by
+side with PFPN on HalfCheetahBulletEnv-v0); GAE then sees 256-step segments.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ _NET = {"net_arch": {"pi": [256, 256], "vf": [256, 256]}, "activation_fn": "relu
 ALGO_SETTINGS: dict[str, dict[str, Any]] = {
     "ppo": {
         "hyperparams": {
-            "n_steps": 2048,
+            "n_steps": 256,  # x 8 envs = the reference's 2048 transitions per rollout
             "batch_size": 128,
             "n_epochs": 10,
             "learning_rate": 3e-4,
@@ -40,7 +44,7 @@ ALGO_SETTINGS: dict[str, dict[str, Any]] = {
             "ent_coef": 0.0,
         },
         "policy_kwargs": _NET,
-        "n_envs": 1,
+        "n_envs": 8,
         "normalize": {"norm_obs": True, "norm_reward": True, "gamma": 0.99},
     },
     "a2c": {
