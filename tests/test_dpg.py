@@ -276,8 +276,9 @@ def test_least_squares_critic_is_deterministic() -> None:
 def test_divergence_is_reported_clearly() -> None:
     env = gym.make("sb3_pfpn/ContinuousBandit-v0", m=3, problem_seed=0)
     model = DPG("LinearPolicy", env, alpha_theta=1e6, alpha_w=1e6, alpha_v=1e6, seed=0)
-    with pytest.raises(RuntimeError, match=r"DPG diverged.*Reduce alpha_theta"):
+    with pytest.raises(RuntimeError, match=r"DPG diverged.*Reduce alpha_theta") as info:
         model.learn(2000)
+    assert isinstance(info.value, ValueError)  # rl_zoo3's -optimize prunes ValueErrors
 
 
 def test_load_without_env_predicts_like_the_saved_model(tmp_path: Path) -> None:

@@ -26,7 +26,7 @@ from torch.func import functional_call, jvp, vjp, vmap
 
 from sb3_pfpn.dpg.policies import DPGPolicy, LinearPolicy, MlpPolicy
 
-__all__ = ["DPG"]
+__all__ = ["DPG", "DivergenceError"]
 
 SelfDPG = TypeVar("SelfDPG", bound="DPG")
 VARIANTS = ("copdac_q", "copdac_gq")
@@ -43,6 +43,13 @@ def _schedule(value: float | Schedule) -> Schedule:
 
 def _flat(tensors: dict[str, th.Tensor]) -> th.Tensor:
     return th.cat([t.reshape(-1) for t in tensors.values()])
+
+
+class DivergenceError(RuntimeError, ValueError):
+    """The updates produced non-finite parameters; the message names the step sizes to reduce.
+
+    Also a ``ValueError``, so an rl_zoo3 ``-optimize`` search prunes a diverging trial instead of stopping.
+    """
 
 
 class DPG(OffPolicyAlgorithm):
@@ -312,7 +319,7 @@ class DPG(OffPolicyAlgorithm):
         stats: list[dict[str, float]] = [self._update(data, alphas) for data in batches]
         self._n_updates += len(batches)
         if not (th.isfinite(self.policy.w).all() and all(th.isfinite(p).all() for p in self.policy.parameters())):
-            raise RuntimeError(
+            raise DivergenceError(
                 f"DPG diverged after {self._n_updates} updates (non-finite actor, critic or w) with step sizes {alphas}. "
                 "Reduce alpha_theta / alpha_w / alpha_v (the critic must learn faster than the actor, but stably), "
                 "or normalise rewards (VecNormalize)."
