@@ -79,6 +79,14 @@ def test_bad_jobs_are_refused() -> None:
         build_model(Job("ppo", "pfpn", "NoSuchEnv-v0", 0, 10))
 
 
+def test_unregistered_env_fails_before_any_job(tmp_path: Path) -> None:
+    results = tmp_path / "r.jsonl"
+    out = _cli("run", "--envs", "Pendulum-v1", "NoSuchEnv-v0", "--results", str(results), cwd=tmp_path)
+    assert out.returncode != 0
+    assert "'NoSuchEnv-v0' is not registered" in out.stderr and "Traceback" not in out.stderr
+    assert not results.exists() and not (tmp_path / "logs").exists()
+
+
 def test_corrupt_results_file_is_reported_and_kept(tmp_path: Path) -> None:
     path = tmp_path / "r.jsonl"
     content = json.dumps({"key": "a"}) + "\n{not json\n"

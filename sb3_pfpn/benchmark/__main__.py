@@ -49,6 +49,14 @@ def _add_grid_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _grid(args: argparse.Namespace) -> list[Job]:
+    """The grid's jobs; every env id is checked first, so a typo fails before any job starts."""
+    from sb3_pfpn.benchmark.run import check_env_id
+
+    for env_id in args.envs:
+        try:
+            check_env_id(env_id)
+        except ValueError as error:
+            raise SystemExit(f"python -m sb3_pfpn.benchmark: error: {error}") from None
     return expand_grid(
         args.algos,
         args.policies,

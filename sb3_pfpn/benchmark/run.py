@@ -35,7 +35,7 @@ from torch import nn
 
 from sb3_pfpn.benchmark.grid import Job
 
-__all__ = ["PeriodicEval", "auc", "load_records", "machine_info", "run_job", "run_jobs"]
+__all__ = ["PeriodicEval", "auc", "check_env_id", "load_records", "machine_info", "run_job", "run_jobs"]
 
 ALGO_CLASSES: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "a2c": A2C, "sac": SAC}
 _ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh}
@@ -116,8 +116,12 @@ def machine_info() -> dict[str, Any]:
     }
 
 
-def _import_env_packages(env_id: str) -> None:
-    """Register the env: ``sb3_pfpn`` (always) and ``pybullet_envs_gymnasium`` for Bullet ids."""
+def check_env_id(env_id: str) -> None:
+    """Import the env's package (``sb3_pfpn``; ``pybullet_envs_gymnasium`` for Bullet ids) and check it is registered.
+
+    :param env_id: gymnasium env id
+    :raises ValueError: when the id is not registered
+    """
     import sb3_pfpn  # noqa: F401  (aliases and the papers' envs)
 
     if "Bullet" in env_id:
@@ -168,7 +172,7 @@ def build_model(job: Job, tensorboard_log: str | None = None) -> tuple[BaseAlgor
     :param tensorboard_log: TensorBoard folder, or None
     :return: ``(model, eval_env)``
     """
-    _import_env_packages(job.env_id)
+    check_env_id(job.env_id)
     settings = job.settings()
     env = make_vec_env(job.env_id, n_envs=settings["n_envs"], seed=job.seed)
     eval_env = make_vec_env(job.env_id, n_envs=1, seed=job.seed + 10_000)
