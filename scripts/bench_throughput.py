@@ -38,19 +38,11 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_pfpn.benchmark.run import machine_info
+from sb3_pfpn.train import PPO_REFERENCE_KWARGS
 
 #: PPO settings shared by every config (PFPN.md §6, the reference's Bullet PPO); SB3 defaults otherwise
 #: (clip_range 0.2, ent_coef 0.0, vf_coef 0.5, normalize_advantage True, ortho_init True), one env.
-PPO_KWARGS: dict[str, Any] = {
-    "n_steps": 2048,
-    "batch_size": 128,
-    "n_epochs": 10,
-    "learning_rate": 3e-4,
-    "gamma": 0.99,
-    "gae_lambda": 0.95,
-    "clip_range": 0.2,
-    "max_grad_norm": 1.0,
-}
+PPO_KWARGS: dict[str, Any] = dict(PPO_REFERENCE_KWARGS)
 #: SAC settings (the reference's Bullet SAC: batch 256, one gradient step per env step); buffer kept at 1e5.
 SAC_KWARGS: dict[str, Any] = {
     "batch_size": 256,

@@ -57,17 +57,12 @@ def _grid(args: argparse.Namespace) -> list[Job]:
             check_env_id(env_id)
         except ValueError as error:
             raise SystemExit(f"python -m sb3_pfpn.benchmark: error: {error}") from None
-    return expand_grid(
-        args.algos,
-        args.policies,
-        args.envs,
-        args.seeds,
-        args.timesteps,
-        eval_freq=args.eval_freq,
-        eval_episodes=args.eval_episodes,
-        n_particles=args.n_particles,
-        n_bins=args.n_bins,
-    )
+    return expand_grid(args.algos, args.policies, args.envs, args.seeds, args.timesteps, **_job_fields(args))
+
+
+def _job_fields(args: argparse.Namespace) -> dict[str, int]:
+    """The :class:`Job` fields shared by the grid and the single-job command."""
+    return {k: getattr(args, k) for k in ("eval_freq", "eval_episodes", "n_particles", "n_bins")}
 
 
 def _report(results: str, out_dir: str | None, command: str | None) -> None:
@@ -120,17 +115,7 @@ def main(argv: list[str] | None = None) -> None:
             if j.key not in done:
                 print(j.shell(args.results, save_dir=args.save_dir, tensorboard=args.tensorboard))
     elif args.command == "job":
-        j = Job(
-            args.algo,
-            args.policy,
-            args.env,
-            args.seed,
-            args.timesteps,
-            eval_freq=args.eval_freq,
-            eval_episodes=args.eval_episodes,
-            n_particles=args.n_particles,
-            n_bins=args.n_bins,
-        )
+        j = Job(args.algo, args.policy, args.env, args.seed, args.timesteps, **_job_fields(args))
         if j.key in {r.get("key") for r in load_records(args.results)}:
             print(f"{j.key} is already in {args.results}; skipped")
             return

@@ -24,6 +24,8 @@ from dataclasses import asdict, dataclass
 from itertools import product
 from typing import Any
 
+from sb3_pfpn.train import PPO_REFERENCE_KWARGS
+
 __all__ = ["ALGO_SETTINGS", "POLICY_FAMILIES", "Job", "expand_grid"]
 
 _NET = {"net_arch": {"pi": [256, 256], "vf": [256, 256]}, "activation_fn": "relu", "ortho_init": True}
@@ -31,18 +33,8 @@ _NET = {"net_arch": {"pi": [256, 256], "vf": [256, 256]}, "activation_fn": "relu
 #: algorithm -> (hyperparameters, policy kwargs shared by every family, n_envs, VecNormalize kwargs or None).
 ALGO_SETTINGS: dict[str, dict[str, Any]] = {
     "ppo": {
-        "hyperparams": {
-            "n_steps": 256,  # x 8 envs = the reference's 2048 transitions per rollout
-            "batch_size": 128,
-            "n_epochs": 10,
-            "learning_rate": 3e-4,
-            "gamma": 0.99,
-            "gae_lambda": 0.95,
-            "clip_range": 0.2,
-            "normalize_advantage": True,
-            "max_grad_norm": 1.0,
-            "ent_coef": 0.0,
-        },
+        # n_steps 256 x 8 envs = the reference's 2048 transitions per rollout
+        "hyperparams": {**PPO_REFERENCE_KWARGS, "n_steps": 256, "normalize_advantage": True},
         "policy_kwargs": _NET,
         "n_envs": 8,
         "normalize": {"norm_obs": True, "norm_reward": True, "gamma": 0.99},
