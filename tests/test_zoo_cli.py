@@ -6,6 +6,7 @@ small YAML files (never ``zoo_hyperparams/``).
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -94,6 +95,31 @@ def test_unmodified_zoo_trains_and_enjoys_a_pfpn_policy(tmp_path: Path) -> None:
     assert model.num_timesteps >= 512
     out = run("rl_zoo3.enjoy", *zoo, "-f", "logs", "--no-render", "-n", "200", "--num-threads", "1", cwd=tmp_path)
     assert "Episode Reward" in out.stdout  # one full 200-step episode was played
+
+
+ZOO_CLASSES = {"a2c": "A2C", "sac": "SAC", "td3": "TD3", "ddpg": "DDPG", "tqc": "TQC"}
+
+
+@pytest.mark.parametrize("algo", sorted(ZOO_CLASSES))
+def test_unmodified_zoo_trains_and_enjoys_the_packaged_yaml(algo: str, tmp_path: Path) -> None:
+    """The project's own ``zoo_hyperparams/<algo>.yml`` Pendulum entry, through the unmodified zoo CLI.
+
+    Only the budget is cut (``-n``, and ``learning_starts`` for the off-policy algorithms).
+    """
+    conf = str(Path(__file__).parents[1] / "zoo_hyperparams" / f"{algo}.yml")
+    zoo = ["--algo", algo, "--env", "Pendulum-v1", "--gym-packages", "sb3_pfpn"]
+    params = [] if algo == "a2c" else ["-params", "learning_starts:64"]
+    run("rl_zoo3.train", *zoo, "--conf-file", conf, "-n", "128", *params, "--seed", "0", *QUIET, cwd=tmp_path)
+    saved = tmp_path / "logs" / algo / "Pendulum-v1_1" / "Pendulum-v1.zip"
+    code = (
+        "import sys, json; from rl_zoo3.utils import ALGOS; m = ALGOS[sys.argv[1]].load(sys.argv[2]); "
+        "print(json.dumps([type(m).__name__, type(m.policy).__name__, m.num_timesteps]))"
+    )
+    loaded = subprocess.run([sys.executable, "-c", code, algo, str(saved)], capture_output=True, text=True, check=True)
+    name, policy, steps = json.loads(loaded.stdout.strip().splitlines()[-1])
+    assert name == ZOO_CLASSES[algo] and policy.startswith("PFPN") and steps >= 128
+    out = run("rl_zoo3.enjoy", *zoo, "-f", "logs", "--no-render", "-n", "200", "--num-threads", "1", cwd=tmp_path)
+    assert "Episode Reward" in out.stdout
 
 
 # ----- the package's entry points ---------------------------------------------------------
