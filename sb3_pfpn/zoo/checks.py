@@ -11,7 +11,8 @@ from __future__ import annotations
 import difflib
 import importlib
 import inspect
-from collections.abc import Iterable
+import sys
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,7 @@ __all__ = [
     "ZOO_KEYS",
     "ZOO_PASSED_ARGS",
     "accepted_names",
+    "call_with_argv",
     "check_algo",
     "check_env_id",
     "check_hyperparams",
@@ -335,3 +337,16 @@ def check_hyperparams(hyperparams: dict[str, Any], algo: str, env_id: str) -> No
             )
     policy_class = resolve_policy(hyperparams["policy"], algo_class)
     _check_policy_kwargs(policy_class, eval_policy_kwargs(hyperparams.get("policy_kwargs")))
+
+
+def call_with_argv(main: Callable[[], None], argv: list[str]) -> None:
+    """Run a zoo script's ``main()`` (which reads ``sys.argv``) on ``argv``, restoring ``sys.argv`` after.
+
+    :param main: ``rl_zoo3.train.train`` or ``rl_zoo3.enjoy.enjoy``
+    :param argv: the arguments (without the program name)
+    """
+    program, sys.argv = sys.argv, [sys.argv[0], *argv]
+    try:
+        main()
+    finally:
+        sys.argv = program

@@ -11,7 +11,7 @@ import argparse
 import sys
 
 from sb3_pfpn.zoo import add_dpg_to_zoo
-from sb3_pfpn.zoo.checks import check_algo, check_env_id
+from sb3_pfpn.zoo.checks import call_with_argv, check_algo, check_env_id
 from sb3_pfpn.zoo.train import import_gym_packages
 
 __all__ = ["enjoy"]
@@ -42,11 +42,7 @@ def enjoy(argv: list[str] | None = None) -> None:
             raise SystemExit(f"sb3-pfpn-enjoy: error: {error}") from None
     from rl_zoo3.enjoy import enjoy as zoo_enjoy
 
-    program, sys.argv = sys.argv, [sys.argv[0], *argv]
-    try:
-        zoo_enjoy()
-    finally:
-        sys.argv = program
+    call_with_argv(zoo_enjoy, argv)
 
 
 if __name__ == "__main__":

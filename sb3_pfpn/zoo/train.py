@@ -17,6 +17,7 @@ from typing import Any
 
 from sb3_pfpn.zoo import add_dpg_to_zoo
 from sb3_pfpn.zoo.checks import (
+    call_with_argv,
     check_algo,
     check_env_id,
     check_hyperparams,
@@ -100,11 +101,7 @@ def train(argv: list[str] | None = None) -> None:
             raise SystemExit(f"sb3-pfpn-train: error: {error}") from None
     from rl_zoo3.train import train as zoo_train
 
-    program, sys.argv = sys.argv, [sys.argv[0], *argv]
-    try:
-        zoo_train()
-    finally:
-        sys.argv = program
+    call_with_argv(zoo_train, argv)
 
 
 if __name__ == "__main__":
