@@ -289,6 +289,8 @@ PFPN_PPO = {"n_timesteps": 1000, "policy": "PFPNMlpPolicy", "n_envs": 2, "normal
         ({**PFPN_PPO, "policy_kwargs": "dict(log_std_init=-1)"}, "ppo", "log_std_init"),
         ({**PFPN_PPO, "policy_kwargs": "dict(temperature=0.5)"}, "td3", "'temperature'"),  # deterministic actor
         ({**PFPN_PPO, "policy": "MlpPolicy", "policy_kwargs": "dict(n_particles=5)"}, "ppo", "not a PFPN policy"),
+        ({**PFPN_PPO, "policy": "DiscretizedMlpPolicy", "policy_kwargs": "dict(log_std_init=-1)"}, "ppo", "log_std_init"),
+        ({**PFPN_PPO, "policy": "DiscretizedMlpPolicy", "policy_kwargs": "dict(n_bin=5)"}, "a2c", "did you mean 'n_bins'"),
         ({**PFPN_PPO, "policy": "MlpPolicy", "policy_kwargs": {"net_arc": [64]}}, "sac", "did you mean 'net_arch'"),
         ({**PFPN_PPO, "policy_kwargs": "dict(n_particles="}, "ppo", "not a valid Python expression"),
         ({**PFPN_PPO, "n_step": 64}, "ppo", "'n_step' (did you mean 'n_steps'?)"),

@@ -21,8 +21,9 @@ import yaml
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 
+from sb3_pfpn.common.discrete import DiscretizedOnPolicyMixin
 from sb3_pfpn.common.off_policy import PFPNOffPolicyMixin
-from sb3_pfpn.common.options import ParticleOptions, split_policy_kwargs
+from sb3_pfpn.common.options import GAUSSIAN_ONLY_KWARGS, ParticleOptions, split_policy_kwargs
 from sb3_pfpn.common.policies import PFPNOnPolicyMixin
 
 __all__ = [
@@ -282,6 +283,8 @@ def _check_policy_kwargs(policy_class: type[BasePolicy], policy_kwargs: dict[str
                 "(policy: 'PFPNMlpPolicy', ...) or drop them."
             )
         known = accepted_names(policy_class) - {"observation_space", "action_space", "lr_schedule"}
+        if issubclass(policy_class, DiscretizedOnPolicyMixin):  # its constructor refuses these too
+            known -= GAUSSIAN_ONLY_KWARGS | {"use_sde"}
         unknown = [_hint(k, known) for k in policy_kwargs if k not in known]
         if unknown:
             accepted = ", ".join(sorted(known))
