@@ -29,7 +29,6 @@ Example::
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -45,7 +44,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
 
 import sb3_pfpn  # noqa: F401  (registers PFPNMlpPolicy)
-from sb3_pfpn.benchmark.run import PeriodicEval, auc, machine_info
+from sb3_pfpn.benchmark.run import PeriodicEval, append_record, auc, load_records, machine_info
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -121,13 +120,6 @@ def run_job(
         "wall_s": wall_s,
         "machine": machine_info(),
     }
-
-
-def load_runs(path: Path) -> list[dict[str, Any]]:
-    """Every record of the JSONL file (none if it does not exist)."""
-    if not path.exists():
-        return []
-    return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
 
 
 def summarize(runs: list[dict[str, Any]], labels: list[str]) -> list[dict[str, Any]]:
@@ -239,7 +231,7 @@ def main() -> None:
     stem = f"learning_{args.algo}_{args.env}"
     jsonl = out / f"{stem}.jsonl"
     labels = [policy_label(p, args.n_particles) for p in args.policies]
-    done = {(r["policy"], r["seed"], r["timesteps"]) for r in load_runs(jsonl)}
+    done = {(r["policy"], r["seed"], r["timesteps"]) for r in load_records(jsonl)}
     jobs = [
         (p, s) for s in args.seeds for p in args.policies if (policy_label(p, args.n_particles), s, args.timesteps) not in done
     ]
@@ -253,15 +245,14 @@ def main() -> None:
         }
         for future in as_completed(futures):
             record = future.result()
-            with jsonl.open("a", encoding="utf-8") as f:
-                f.write(json.dumps(record) + "\n")
+            append_record(jsonl, record)
             print(
                 f"{record['policy']:>9} seed {record['seed']}: final {record['final_return']:8.1f}, "
                 f"AUC {record['auc']:8.1f}, {record['wall_s']:.0f} s",
                 flush=True,
             )
     # Every seed in the file counts (reruns add up); curves must share the evaluation grid.
-    runs = [r for r in load_runs(jsonl) if r["timesteps"] == args.timesteps and r["eval_freq"] == args.eval_freq]
+    runs = [r for r in load_records(jsonl) if r["timesteps"] == args.timesteps and r["eval_freq"] == args.eval_freq]
     rows = summarize(runs, labels)
     write_markdown(out / f"{stem}.md", args.env, args, rows)
     plot(out / f"{stem}.png", args.algo, args.env, runs, labels)

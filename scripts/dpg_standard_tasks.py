@@ -44,7 +44,6 @@ The preliminary (untuned) run::
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import shlex
 import statistics
@@ -55,7 +54,7 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from compare_learning import load_runs, plot
+from compare_learning import plot
 from stable_baselines3 import A2C
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.noise import NormalActionNoise
@@ -63,7 +62,8 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 import sb3_pfpn  # noqa: F401  (registers the puddle world)
 from sb3_pfpn import DPG, TileCoding
-from sb3_pfpn.benchmark.run import PeriodicEval, auc, machine_info
+from sb3_pfpn.benchmark.run import PeriodicEval, append_record, auc, machine_info
+from sb3_pfpn.benchmark.run import load_records as load_jsonl
 from sb3_pfpn.dpg import DivergenceError
 
 ALGOS = ("copdac_q", "a2c")
@@ -135,7 +135,7 @@ def record_key(r: dict[str, Any]) -> tuple:
 
 def load_records(path: Path) -> list[dict[str, Any]]:
     """Every record of the JSONL file, normalised (none if the file does not exist)."""
-    return [normalize_record(r) for r in load_runs(path)]
+    return [normalize_record(r) for r in load_jsonl(path)]
 
 
 def run_job(
@@ -314,8 +314,7 @@ def run_jobs(jobs: list[Job], jsonl: Path, workers: int) -> None:
     with ProcessPoolExecutor(workers) as pool:
         for future in as_completed([pool.submit(run_job, *job) for job in jobs]):
             record = future.result()
-            with jsonl.open("a", encoding="utf-8") as f:
-                f.write(json.dumps(record) + "\n")
+            append_record(jsonl, record)
             print(
                 f"{record['policy']} {record['env']} {config_label(record['config'])} seed {record['seed']}: "
                 f"final {_fmt(record['final_return'])}, {record['wall_s']:.0f} s",
