@@ -1,58 +1,25 @@
 """Updates per second of DPG's incremental mode, linear (tile-coded) and MLP actors.
 
-Times ``DPG.train`` on single transitions (the incremental update: one jvp, one vjp, the
-baseline gradient), median over ``--updates`` updates after a warm-up, and the whole
-``learn()`` throughput (env steps/s, one update per step). One process,
-``torch.set_num_threads(1)``. Writes ``<out>/dpg_updates.json`` and ``dpg_updates.md``.
+The measurement lives in :mod:`sb3_pfpn.dpg.bench` (see its docstring). Writes
+``<out>/<name>.json`` and ``<name>.md``; with ``--baseline old.json`` the table sets each row
+next to the stored baseline's (same machine and date required for a fair ratio: both files
+name their machine, date and load average).
 
 Example::
 
-    python scripts/bench_dpg_updates.py --updates 2000
+    python scripts/bench_dpg_updates.py --updates 2000 --baseline benchmarks/results/dpg_updates_baseline.json
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import statistics
-import time
+import os
 from pathlib import Path
 from typing import Any
 
-import torch as th
-from bench_throughput import machine_info
-
-from sb3_pfpn import DPG, TileCoding
-
-CONFIGS: dict[str, dict[str, Any]] = {
-    "linear, tile coding 8x8x8 (MountainCarContinuous-v0)": dict(
-        policy="LinearPolicy",
-        env="MountainCarContinuous-v0",
-        policy_kwargs=dict(features_extractor_class=TileCoding, features_extractor_kwargs=dict(n_tilings=8, n_tiles=8)),
-    ),
-    "MLP [64, 64] actor and baseline (Pendulum-v1)": dict(policy="MlpPolicy", env="Pendulum-v1", policy_kwargs={}),
-}
-
-
-def bench(config: dict[str, Any], variant: str, updates: int) -> dict[str, Any]:
-    """Median seconds per incremental update and learn() steps/s for one configuration."""
-    model = DPG(config["policy"], config["env"], policy_kwargs=config["policy_kwargs"], variant=variant, seed=0, device="cpu")
-    model.learn(200)  # fills the buffer; warm-up
-    batch = model.replay_buffer.sample(1)
-    alphas = {k: float(fn(1.0)) for k, fn in model._alpha_fns.items()}
-    times = []
-    for _ in range(updates):
-        start = time.perf_counter()
-        model._update(batch, alphas)
-        times.append(time.perf_counter() - start)
-    start = time.perf_counter()
-    model.learn(1000, reset_num_timesteps=False)
-    learn_sps = 1000 / (time.perf_counter() - start)
-    return {
-        "n_actor_params": model.policy.n_actor_params,
-        "update_s_median": statistics.median(times),
-        "learn_steps_per_s": learn_sps,
-    }
+from sb3_pfpn.benchmark.run import machine_info
+from sb3_pfpn.dpg.bench import CONFIGS, bench
 
 
 def main() -> None:
@@ -60,35 +27,57 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--updates", type=int, default=2000)
     parser.add_argument("--out-dir", default="benchmarks/results")
+    parser.add_argument("--name", default="dpg_updates", help="output file stem")
+    parser.add_argument("--baseline", default=None, help="a JSON written by this script, shown side by side")
     args = parser.parse_args()
-    th.set_num_threads(1)
-    info = machine_info()
+    info = {**machine_info(), "loadavg_before": os.getloadavg()}
     rows = []
     for name, config in CONFIGS.items():
         for variant in ("copdac_q", "copdac_gq"):
             row = {"config": name, "variant": variant, **bench(config, variant, args.updates)}
             rows.append(row)
             print(row, flush=True)
+    info["loadavg_after"] = os.getloadavg()
+    base: dict[tuple[str, str], dict[str, Any]] = {}
+    base_info: dict[str, Any] = {}
+    if args.baseline:
+        stored = json.loads(Path(args.baseline).read_text(encoding="utf-8"))
+        base_info, base = stored["machine"], {(r["config"], r["variant"]): r for r in stored["rows"]}
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "dpg_updates.json").write_text(json.dumps({"machine": info, "rows": rows}, indent=1), encoding="utf-8")
+    (out / f"{args.name}.json").write_text(json.dumps({"machine": info, "rows": rows}, indent=1), encoding="utf-8")
+    load = f"load average (1, 5, 15 min) {info['loadavg_before']} before, {info['loadavg_after']} after"
     lines = [
         "# DPG incremental updates per second",
         "",
         f"- command: `{info['command']}`",
-        f"- date: {info['date']}; machine: {info['cpu_model']}, {info['cpu_count']} cores, torch.set_num_threads(1); "
-        f"sb3_pfpn {info['sb3_pfpn']}, torch {info['torch']}",
-        f"- median over {args.updates} single-transition updates; learn(): 1000 env steps with one update each",
-        "",
-        "| actor | variant | n (actor params) | updates/s (median) | learn() env steps/s |",
-        "|---|---|---|---|---|",
+        f"- date: {info['date']}; machine: {info['cpu_model']}, {info['cpu_count']} cores (shared), "
+        f"torch.set_num_threads(1); sb3_pfpn {info['sb3_pfpn']}, torch {info['torch']}; {load}",
+        f"- update: median over {args.updates} single-transition `DPG._update` calls; learn(): 1000 env steps with one "
+        "update each; learn updates/s = 1 / (1/learn - 1/collect), collect = learn() with no update",
     ]
-    for r in rows:
+    if base_info:
         lines.append(
-            f"| {r['config']} | {r['variant']} | {r['n_actor_params']} | {1 / r['update_s_median']:.0f} "
-            f"| {r['learn_steps_per_s']:.0f} |"
+            f"- baseline `{args.baseline}`: {base_info['date']}, {base_info['cpu_model']}, "
+            f"load {base_info.get('loadavg_before')}; ratios are new / baseline"
         )
-    (out / "dpg_updates.md").write_text("\n".join([*lines, ""]), encoding="utf-8")
+    header = "| actor | variant | n | updates/s (median) | learn() env steps/s | learn updates/s |"
+    header += " baseline updates/s, learn updates/s | ratio update, learn |" if base else ""
+    lines += ["", header, "|---" * (6 + 2 * bool(base)) + "|"]
+    for r in rows:
+        line = (
+            f"| {r['config']} | {r['variant']} | {r['n_actor_params']} | {1 / r['update_s_median']:.0f} "
+            f"| {r['learn_steps_per_s']:.0f} | {r['learn_updates_per_s']:.0f} |"
+        )
+        b = base.get((r["config"], r["variant"]))
+        if b:
+            u_old, l_old = 1 / b["update_s_median"], b["learn_updates_per_s"]
+            line += (
+                f" {u_old:.0f}, {l_old:.0f} | {(1 / r['update_s_median']) / u_old:.1f}x, "
+                f"{r['learn_updates_per_s'] / l_old:.1f}x |"
+            )
+        lines.append(line)
+    (out / f"{args.name}.md").write_text("\n".join([*lines, ""]), encoding="utf-8")
     print("\n".join(lines))
 
 
