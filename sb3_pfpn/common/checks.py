@@ -8,7 +8,10 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["check_box_space", "check_particle_kwargs", "check_unknown_kwargs"]
+__all__ = ["GAUSSIAN_ONLY_KWARGS", "check_box_space", "check_particle_kwargs", "check_unknown_kwargs"]
+
+#: SB3 policy arguments that only make sense for a Gaussian policy; PFPN and DISCRETE policies refuse them.
+GAUSSIAN_ONLY_KWARGS = frozenset({"log_std_init", "full_std", "use_expln", "squash_output", "clip_mean"})
 
 
 def check_box_space(
@@ -95,6 +98,9 @@ def check_unknown_kwargs(kwargs: dict, known: Iterable[str], owner: str) -> None
     known = sorted(known)
     hints = []
     for key in kwargs:
+        if key in GAUSSIAN_ONLY_KWARGS:  # no close-match hint: "log_std_init" -> "ortho_init" would mislead
+            hints.append(f"{key!r} (Gaussian-only)")
+            continue
         close = difflib.get_close_matches(key, known, n=1)
         hints.append(f"{key!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
     raise TypeError(

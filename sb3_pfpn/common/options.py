@@ -3,18 +3,16 @@
 from __future__ import annotations
 
 import inspect
+import math
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 import numpy as np
 
-from sb3_pfpn.common.checks import check_particle_kwargs, check_unknown_kwargs
+from sb3_pfpn.common.checks import GAUSSIAN_ONLY_KWARGS, check_particle_kwargs, check_unknown_kwargs
 from sb3_pfpn.common.particle_head import RESAMPLE_TARGETS, ParticleHead
 
 __all__ = ["GAUSSIAN_ONLY_KWARGS", "ParticleOptions", "split_policy_kwargs"]
-
-#: SB3 policy arguments that only make sense for a Gaussian policy; PFPN policies refuse them.
-GAUSSIAN_ONLY_KWARGS = frozenset({"log_std_init", "full_std", "use_expln", "squash_output", "clip_mean"})
 #: Positional arguments of every SB3 policy constructor.
 _POSITIONAL = frozenset({"self", "observation_space", "action_space", "lr_schedule", "args", "kwargs"})
 
@@ -33,8 +31,15 @@ class ParticleOptions:
     :param resample_targets: ``"live"`` (ours): a dead particle's target is drawn among the
         live particles; ``"all"``: among all particles, dead ones included (the reference's
         PPO Bullet setting)
-    :param reset_moments: zero the optimizer moments of every rewritten entry (ours); ``False``
-        leaves them stale as the reference does
+    :param reset_moments: give every revived entry its target's optimizer moments (ours: its
+        next steps are then its target's, see spec/PFPN.md §3); ``False`` leaves them stale as
+        the reference does
+    :param logits_gain: orthogonal-init gain of the logits layer. ``None``: SB3's convention,
+        0.01 for on-policy policies (with ``ortho_init``), PyTorch's default ``Linear`` init for
+        off-policy actors (as SB3 initialises their Gaussian heads); 1.0 is the reference's
+    :param resample_jitter: off-policy (tanh-squashed) actors only: revive a particle at
+        ``atanh(tanh(mu_t) + resample_jitter * u)``, ``u ~ U(-1, 1)``, the reference's TD3/DDPG
+        rule (its ``act_noise``, 0.1); ``None`` (ours) jitters by the target's pre-tanh std
     """
 
     n_particles: int = 10
@@ -44,9 +49,19 @@ class ParticleOptions:
     resample_threshold: float | None = None
     resample_targets: str = "live"
     reset_moments: bool = True
+    logits_gain: float | None = None
+    resample_jitter: float | None = None
 
     def __post_init__(self) -> None:
         check_particle_kwargs(self.n_particles, self.resample_interval, self.resample_threshold)
+        for name, upper in (("logits_gain", math.inf), ("resample_jitter", 1.0)):
+            value = getattr(self, name)
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and 0.0 < value < upper
+            if value is not None and not ok:
+                raise ValueError(
+                    f"{name} must be None or a number in (0, {upper}), got {value!r}"
+                    + ("; the reference uses 1.0" if name == "logits_gain" else "; the reference uses 0.1")
+                )
         if self.resample_targets not in RESAMPLE_TARGETS:
             raise ValueError(f"resample_targets must be one of {RESAMPLE_TARGETS}, got {self.resample_targets!r}")
 
@@ -59,17 +74,23 @@ class ParticleOptions:
         """The options as keyword arguments (for ``_get_constructor_parameters``)."""
         return asdict(self)
 
-    def make_head(self, latent_dim: int, loc: np.ndarray, std: np.ndarray) -> ParticleHead:
+    def make_head(self, latent_dim: int, loc: np.ndarray, std: np.ndarray, squashed: bool = False) -> ParticleHead:
         """A particle head with these options.
 
         :param latent_dim: size of the actor latent
         :param loc: initial particle means, ``(m, n_particles)``
         :param std: initial particle stds, ``(m, n_particles)``
+        :param squashed: the policy squashes the particles with ``tanh`` (off-policy actors)
         :return: the head
         """
+        if self.resample_jitter is not None and not squashed:
+            raise ValueError(
+                "resample_jitter is the tanh-space revival jitter of off-policy (squashed) actors "
+                "(SAC/TD3/DDPG/TQC/CrossQ); on-policy particles are jittered by their target's std. Drop resample_jitter."
+            )
         kwargs = self.to_kwargs()
         kwargs.pop("n_particles")
-        return ParticleHead(latent_dim, loc, std, **kwargs)
+        return ParticleHead(latent_dim, loc, std, squashed=squashed, **kwargs)
 
 
 def split_policy_kwargs(
@@ -88,6 +109,13 @@ def split_policy_kwargs(
     """
     parent_names = set(inspect.signature(parent.__init__).parameters) - _POSITIONAL - GAUSSIAN_ONLY_KWARGS
     known = parent_names | set(ParticleOptions.names()) | set(extra)
+    gaussian = sorted(GAUSSIAN_ONLY_KWARGS & set(kwargs))
+    if gaussian:  # named as such: a close-match hint ("log_std_init" -> "ortho_init") would mislead
+        raise TypeError(
+            f"{owner} got {', '.join(map(repr, gaussian))}: Gaussian-only options (log_std_init, full_std, "
+            "use_expln, squash_output, clip_mean) do not apply to a PFPN policy, whose action distribution is a "
+            "particle mixture (its stds are the particles': see n_particles, learn_std). Drop them."
+        )
     check_unknown_kwargs({k: v for k, v in kwargs.items() if k not in known}, known, owner)
     if kwargs.get("use_sde", False):
         raise ValueError(

@@ -39,6 +39,8 @@ __all__ = [
     "eval_policy_kwargs",
     "is_pfpn_policy",
     "load_hyperparams",
+    "packaged_conf_dir",
+    "resolve_conf_file",
     "resolve_policy",
 ]
 
@@ -141,6 +143,59 @@ def default_conf_file(algo: str) -> Path:
     return Path(rl_zoo3.__file__).parent / "hyperparams" / f"{algo}.yml"
 
 
+def packaged_conf_dir() -> Path:
+    """The folder of the package's own zoo YAML files (``zoo_hyperparams/``).
+
+    An installed wheel has them as ``sb3_pfpn/zoo_hyperparams/``; a source checkout (also an
+    editable install) has them at the top of the tree.
+
+    :return: the folder (it exists)
+    :raises FileNotFoundError: when neither is there (a broken install)
+    """
+    package = Path(__file__).resolve().parents[1]
+    for folder in (package / "zoo_hyperparams", package.parent / "zoo_hyperparams"):
+        if (folder / "ppo.yml").is_file():
+            return folder
+    raise FileNotFoundError(f"sb3-pfpn's zoo_hyperparams/ is missing from {package}: reinstall sb3-pfpn.")
+
+
+def _has_entry(conf_file: Path, env_id: str) -> bool:
+    entries = _read_conf(str(conf_file))
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    return env_id in entries or "default" in entries or (ExperimentManager.is_atari(env_id) and "atari" in entries)
+
+
+def resolve_conf_file(algo: str, env_id: str, conf_file: str | None) -> str | None:
+    """The ``--conf-file`` the zoo should read, finding the package's own YAML files.
+
+    - a path that exists, or a Python module name, is kept;
+    - a ``.yml``/``.yaml`` name that does not exist here (``ppo.yml``, ``zoo_hyperparams/ppo.yml``
+      outside a source checkout) is looked up by its file name in :func:`packaged_conf_dir`;
+    - no ``--conf-file``: the package's ``<algo>.yml`` when it has an entry for ``env_id``, else
+      ``None`` (the zoo then reads its own ``hyperparams/<algo>.yml`` as usual).
+
+    :param algo: the zoo algorithm name
+    :param env_id: the env id
+    :param conf_file: the ``--conf-file`` value, or ``None``
+    :return: the value to pass on as ``--conf-file`` (``None``: do not pass one)
+    :raises ValueError: for a YAML name found neither here nor in the package
+    """
+    if conf_file is None:
+        packaged = packaged_conf_dir() / f"{algo}.yml"
+        return str(packaged) if packaged.is_file() and _has_entry(packaged, env_id) else None
+    if not conf_file.endswith((".yml", ".yaml")) or Path(conf_file).is_file():
+        return conf_file
+    packaged = packaged_conf_dir() / Path(conf_file).name
+    if packaged.is_file():
+        return str(packaged)
+    shipped = ", ".join(sorted(p.name for p in packaged_conf_dir().glob("*.yml")))
+    raise ValueError(
+        f"Hyperparameter file {conf_file!r} does not exist, and sb3-pfpn ships no {Path(conf_file).name!r} "
+        f"(it ships {shipped}). Check the --conf-file path."
+    )
+
+
 def _read_conf(conf_file: str) -> dict[str, Any]:
     """All entries of a zoo config: a YAML file, a Python file or a module with ``hyperparams``."""
     if conf_file.endswith((".yml", ".yaml")):
@@ -183,7 +238,7 @@ def load_hyperparams(
         if not path.is_file():
             raise ValueError(
                 f"rl_zoo3 ships no hyperparameters for {algo!r}: pass --conf-file with a zoo YAML that has an entry "
-                f"for {env_id!r} (the sb3-pfpn source tree has zoo_hyperparams/{algo}.yml)."
+                f"for {env_id!r} (sb3-pfpn-train finds the package's own by name: --conf-file {algo}.yml)."
             )
         conf_file = str(path)
     entries = _read_conf(conf_file)

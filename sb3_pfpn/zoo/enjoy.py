@@ -2,7 +2,8 @@
 
 It takes exactly ``python -m rl_zoo3.enjoy``'s arguments. It imports ``sb3_pfpn`` (policy
 aliases, the package's envs), adds ``dpg`` to the zoo's algorithm table, checks the algorithm
-and the env id, then hands over to ``rl_zoo3.enjoy.enjoy()``.
+and the env id, then hands over to ``rl_zoo3.enjoy.enjoy()``. A bare install (no ``zoo`` extra)
+gets the install command instead of an ``ImportError``.
 """
 
 from __future__ import annotations
@@ -10,9 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from sb3_pfpn.zoo import add_dpg_to_zoo
-from sb3_pfpn.zoo.checks import call_with_argv, check_algo, check_env_id
-from sb3_pfpn.zoo.train import import_gym_packages
+from sb3_pfpn.zoo import add_dpg_to_zoo, require_zoo_extra
 
 __all__ = ["enjoy"]
 
@@ -31,6 +30,10 @@ def enjoy(argv: list[str] | None = None) -> None:
     :param argv: the arguments (default: ``sys.argv[1:]``)
     """
     argv = sys.argv[1:] if argv is None else list(argv)
+    require_zoo_extra("sb3-pfpn-enjoy")
+    from sb3_pfpn.zoo.checks import call_with_argv, check_algo, check_env_id
+    from sb3_pfpn.zoo.train import import_gym_packages
+
     add_dpg_to_zoo()
     if not {"-h", "--help"} & set(argv):
         args = _parse(argv)

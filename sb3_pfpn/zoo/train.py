@@ -6,28 +6,26 @@ It takes exactly ``python -m rl_zoo3.train``'s arguments. Before handing over to
 ``--gym-packages``, reads the hyperparameter entry as the zoo will and refuses bad input with
 a clear message (:func:`~sb3_pfpn.zoo.checks.check_hyperparams`), and makes ``-optimize``
 search the PFPN knobs when the entry's policy is a PFPN policy.
+
+``--conf-file ppo.yml`` (a bare file name, or ``zoo_hyperparams/ppo.yml`` outside a source
+checkout) reads the YAML shipped inside the package; with no ``--conf-file`` the package's
+``<algo>.yml`` is used when it has an entry for the env (else the zoo's own file, as usual).
+A bare install (no ``zoo`` extra) gets the install command instead of an ``ImportError``.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import sys
 from typing import Any
 
-from sb3_pfpn.zoo import add_dpg_to_zoo
-from sb3_pfpn.zoo.checks import (
-    call_with_argv,
-    check_algo,
-    check_env_id,
-    check_hyperparams,
-    eval_policy_kwargs,
-    load_hyperparams,
-    resolve_policy,
-)
-from sb3_pfpn.zoo.optimize import add_pfpn_search
+from sb3_pfpn.zoo import add_dpg_to_zoo, require_zoo_extra
 
-__all__ = ["import_gym_packages", "parse_zoo_train_args", "prepare_zoo_train", "train"]
+__all__ = ["import_gym_packages", "parse_zoo_train_args", "prepare_zoo_train", "train", "with_conf_file"]
+
+_CONF_FLAGS = ("-conf", "--conf-file")
 
 
 def parse_zoo_train_args(argv: list[str]) -> argparse.Namespace:
@@ -62,6 +60,31 @@ def import_gym_packages(packages: list[str]) -> None:
             raise ValueError(f"Cannot import --gym-packages {name!r}: {error}. Install it or fix the name.") from error
 
 
+def with_conf_file(argv: list[str]) -> list[str]:
+    """``argv`` with its ``--conf-file`` resolved by :func:`~sb3_pfpn.zoo.checks.resolve_conf_file`.
+
+    :param argv: the command-line arguments (without the program name)
+    :return: the same arguments, the ``--conf-file`` value replaced (or added) when the
+        package's own YAML is meant
+    """
+    from sb3_pfpn.zoo.checks import resolve_conf_file
+
+    args = parse_zoo_train_args(argv)
+    resolved = resolve_conf_file(args.algo, args.env, args.conf_file)
+    if resolved == args.conf_file:
+        return list(argv)
+    if args.conf_file is None:
+        print(f"sb3-pfpn-train: --conf-file {resolved} (sb3-pfpn's hyperparameters for {args.env})", file=sys.stderr)
+        return [*argv, "--conf-file", str(resolved)]
+    out = list(argv)
+    for i, token in enumerate(out):
+        if token in _CONF_FLAGS and i + 1 < len(out) and out[i + 1] == args.conf_file:
+            out[i + 1] = str(resolved)
+        elif token.split("=", 1)[0] in _CONF_FLAGS and token.split("=", 1)[-1] == args.conf_file:
+            out[i] = f"{token.split('=', 1)[0]}={resolved}"
+    return out
+
+
 def prepare_zoo_train(argv: list[str]) -> dict[str, Any]:
     """Everything the package adds before the zoo trains: tables, env packages, checks, PFPN search.
 
@@ -69,6 +92,16 @@ def prepare_zoo_train(argv: list[str]) -> dict[str, Any]:
     :return: the hyperparameter entry as read from the YAML (overrides applied)
     :raises ValueError: on bad input, before anything is created
     """
+    from sb3_pfpn.zoo.checks import (
+        check_algo,
+        check_env_id,
+        check_hyperparams,
+        eval_policy_kwargs,
+        load_hyperparams,
+        resolve_policy,
+    )
+    from sb3_pfpn.zoo.optimize import add_pfpn_search
+
     add_dpg_to_zoo()
     args = parse_zoo_train_args(argv)
     algo_class = check_algo(args.algo)
@@ -79,6 +112,8 @@ def prepare_zoo_train(argv: list[str]) -> dict[str, Any]:
     if args.optimize_hyperparameters:
         from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
 
+        if importlib.util.find_spec("pandas") is None:  # rl_zoo3 writes its -optimize report with pandas
+            raise ValueError("-optimize writes its report with pandas, which is not installed: pip install 'sb3-pfpn[zoo]'")
         if args.algo not in HYPERPARAMS_SAMPLER:
             samplers = ", ".join(sorted(HYPERPARAMS_SAMPLER))
             raise ValueError(f"rl_zoo3 has no hyperparameter sampler for {args.algo!r} (samplers: {samplers}).")
@@ -93,9 +128,13 @@ def train(argv: list[str] | None = None) -> None:
     :param argv: the arguments (default: ``sys.argv[1:]``)
     """
     argv = sys.argv[1:] if argv is None else list(argv)
+    require_zoo_extra("sb3-pfpn-train")
+    from sb3_pfpn.zoo.checks import call_with_argv
+
     add_dpg_to_zoo()  # also for --help, which lists the algorithms
     if not {"-h", "--help"} & set(argv):
         try:
+            argv = with_conf_file(argv)
             prepare_zoo_train(argv)
         except ValueError as error:
             raise SystemExit(f"sb3-pfpn-train: error: {error}") from None
