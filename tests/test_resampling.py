@@ -124,31 +124,6 @@ def test_live_particles_are_untouched() -> None:
             assert float(head.logits_net.bias[i * N + k]) == pytest.approx(expected_bias, abs=1e-6)
 
 
-def test_optimizer_moments_of_rewritten_entries_are_reset() -> None:
-    head = make_head()
-    opt = th.optim.Adam(head.parameters(), lr=1e-3)
-    latent = act(head)
-    # one real step populates every moment
-    dist = ParticleMixture(head(latent), head.loc, head.std)
-    (-dist.log_prob(th.randn(256, M))).mean().backward()
-    opt.step()
-    w0 = head.logits_net.weight.detach().clone()
-    head.resample_particles(opt)
-    picks = targets_of(head, w0)
-    rewritten_rows = {i * N + j for (i, j) in DEAD} | {i * N + t for (i, _), t in picks.items()}
-    for key in ("exp_avg", "exp_avg_sq"):
-        w_state = opt.state[head.logits_net.weight][key]
-        b_state = opt.state[head.logits_net.bias][key]
-        for r in range(M * N):
-            zero = bool((w_state[r] == 0).all()) and float(b_state[r]) == 0.0
-            assert zero == (r in rewritten_rows), f"{key} row {r}"
-        for param in (head.loc, head.log_std):
-            state = opt.state[param][key]
-            for i in range(M):
-                for k in range(N):
-                    assert (float(state[i, k]) == 0.0) == ((i, k) in DEAD), f"{key} {(i, k)}"
-
-
 def test_no_resampling_inside_a_gradient_phase() -> None:
     """Due resampling waits for the first acting step after a gradient phase."""
     model = PPO("PFPNMlpPolicy", "Pendulum-v1", n_steps=64, batch_size=32, policy_kwargs=dict(resample_interval=1), seed=0)

@@ -50,7 +50,7 @@ class _ParticleActorMixin:
         last_layer_dim = net_arch[-1] if len(net_arch) > 0 else self.features_dim  # type: ignore[attr-defined]
         loc, std = squashed_particles(m, particle_options.n_particles)
         self.particle_options = particle_options
-        self.head = particle_options.make_head(last_layer_dim, loc, std)
+        self.head = particle_options.make_head(last_layer_dim, loc, std, squashed=True)
         self.action_dist = PFPNDistribution(m, squash=True)
 
     def get_mixture(self, obs: PyTorchObs) -> ParticleMixture:

@@ -15,8 +15,9 @@ Owns, for ``m`` action dimensions and ``n`` particles per dimension:
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import torch as th
@@ -24,12 +25,14 @@ from torch import nn
 
 from sb3_pfpn.common.mixture import ParticleMixture
 
-__all__ = ["RESAMPLE_TARGETS", "ParticleHead", "ResamplePlan", "even_particles", "squashed_particles"]
+__all__ = ["RESAMPLE_TARGETS", "ParticleHead", "ResamplePlan", "even_particles", "init_logits_layer", "squashed_particles"]
 
 #: Clip of the copied log-std during resampling (reference values).
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
 #: Smallest magnitude of the uniform jitter ``u`` (reference: 1e-4), so a copy never sits on its target.
 MIN_JITTER = 1e-4
+#: Clamp before ``atanh`` of a tanh-space jitter (reference: 1e-6).
+ATANH_EPS = 1e-6
 #: How a dead particle's target is drawn: ``"live"`` (ours) or ``"all"`` (the reference's PPO setting).
 RESAMPLE_TARGETS = ("live", "all")
 
@@ -40,10 +43,15 @@ class ResamplePlan:
 
     :param rows: logits-layer rows rewritten (revived particles and live targets), ``i * n + k``
     :param entries: ``(i, j)`` of the revived particles
+    :param row_sources: for each of ``rows``, the row it was copied from (a live target's own
+        row for the target itself, whose bias only shifted)
+    :param entry_sources: for each of ``entries``, the ``(i, t)`` of its target particle
     """
 
     rows: list[int] = field(default_factory=list)
     entries: list[tuple[int, int]] = field(default_factory=list)
+    row_sources: list[int] = field(default_factory=list)
+    entry_sources: list[tuple[int, int]] = field(default_factory=list)
 
     @property
     def count(self) -> int:
@@ -52,10 +60,15 @@ class ResamplePlan:
 
     def entry_index(self) -> tuple[th.Tensor, th.Tensor]:
         """The revived entries as two index tensors ``(i, j)`` for ``(m, n)`` arrays."""
-        return (
-            th.as_tensor([e[0] for e in self.entries], dtype=th.long),
-            th.as_tensor([e[1] for e in self.entries], dtype=th.long),
-        )
+        return _pair_index(self.entries)
+
+    def entry_source_index(self) -> tuple[th.Tensor, th.Tensor]:
+        """The revived entries' targets as two index tensors ``(i, t)``, parallel to :meth:`entry_index`."""
+        return _pair_index(self.entry_sources)
+
+
+def _pair_index(pairs: list[tuple[int, int]]) -> tuple[th.Tensor, th.Tensor]:
+    return th.as_tensor([p[0] for p in pairs], dtype=th.long), th.as_tensor([p[1] for p in pairs], dtype=th.long)
 
 
 def even_particles(low: np.ndarray, high: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -104,8 +117,15 @@ class ParticleHead(nn.Module):
         dead; ``None`` gives the reference's ``0.05 / n``
     :param resample_targets: ``"live"`` draws a dead particle's target among live particles
         (ours), ``"all"`` among all particles, dead ones included (the reference's PPO setting)
-    :param reset_moments: zero the optimizer moments of rewritten entries (ours; the reference
-        leaves them stale)
+    :param reset_moments: give every revived entry its target's optimizer moments (ours; the
+        reference leaves them stale)
+    :param logits_gain: orthogonal-init gain of the logits layer; ``None`` keeps the layer's
+        PyTorch default init (the policy may re-initialise it: on-policy policies use SB3's
+        action-head gain 0.01 unless this is set; the reference uses 1.0)
+    :param resample_jitter: squashed heads only: jitter a revived particle in tanh space,
+        ``tanh(mu_t) + resample_jitter * u`` mapped back with ``atanh`` (the reference's TD3/DDPG
+        rule, with its ``act_noise`` 0.1); ``None`` jitters in pre-tanh space by the target's std
+    :param squashed: whether the policy squashes the particles with ``tanh``
     """
 
     weight_max: th.Tensor
@@ -115,6 +135,11 @@ class ParticleHead(nn.Module):
     n_acted: th.Tensor
     n_resampled: th.Tensor
     resample_pending: th.Tensor
+
+    #: Buffers that pending acted states fold into; reading one first folds them (see :meth:`flush_statistics`).
+    _STAT_BUFFERS = frozenset({"weight_max", "weight_sum", "n_acted", "log_entropy_sum", "log_states"})
+    #: Pending acted-state batches after which :meth:`observe` folds them anyway (bounds the memory held).
+    MAX_PENDING = 4096
 
     def __init__(
         self,
@@ -127,6 +152,9 @@ class ParticleHead(nn.Module):
         resample_threshold: float | None = None,
         resample_targets: str = "live",
         reset_moments: bool = True,
+        logits_gain: float | None = None,
+        resample_jitter: float | None = None,
+        squashed: bool = False,
     ) -> None:
         super().__init__()
         m, n = loc.shape
@@ -137,7 +165,12 @@ class ParticleHead(nn.Module):
         self.resample_threshold = 0.05 / n if resample_threshold is None else resample_threshold
         self.resample_targets = resample_targets
         self.reset_moments = reset_moments
+        self.logits_gain = logits_gain
+        self.resample_jitter = resample_jitter
+        self.squashed = squashed
         self.logits_net = nn.Linear(latent_dim, m * n)
+        if logits_gain is not None:
+            init_logits_layer(self.logits_net, logits_gain)
         self.loc = nn.Parameter(th.as_tensor(loc, dtype=th.float32))
         log_std = th.log(th.as_tensor(std, dtype=th.float32))
         if learn_std:
@@ -146,17 +179,49 @@ class ParticleHead(nn.Module):
             self.register_buffer("log_std", log_std)
         self.register_buffer("weight_max", th.zeros(m, n))
         self.register_buffer("weight_sum", th.zeros(m, n))
-        self.register_buffer("n_acted", th.zeros((), dtype=th.long))
-        self.register_buffer("n_resampled", th.zeros((), dtype=th.long))
-        # Set when a gradient phase has run since the last collection began; a due
+        # Counters are float64 buffers (exact up to 2^53), so every state_dict entry is a floating
+        # tensor as generic SB3 tooling expects; the code reads the Python mirrors in ``_count``,
+        # never the buffers, so acting on a GPU needs no device-to-host sync.
+        self.register_buffer("n_acted", th.zeros((), dtype=th.float64))
+        self.register_buffer("n_resampled", th.zeros((), dtype=th.float64))
+        # 1.0 when a gradient phase has run since the last collection began; a due
         # resampling waits for the next collection start.
-        self.register_buffer("resample_pending", th.zeros((), dtype=th.bool))
+        self.register_buffer("resample_pending", th.zeros((), dtype=th.float64))
         # Logging accumulators: non-persistent buffers (they follow .to(device), are not saved).
         self.register_buffer("log_entropy_sum", th.zeros(()), persistent=False)
-        self.register_buffer("log_states", th.zeros((), dtype=th.long), persistent=False)
-        # Plain (non-Module) state, kept in a dict: nn.Module.__setattr__ is slow on the per-step path.
+        self.register_buffer("log_states", th.zeros((), dtype=th.float64), persistent=False)
+        # Plain (non-Module) state, kept in dicts: nn.Module.__setattr__ is slow on the per-step path.
         self._flags = {"tracking": False}
-        self._log = {"resampled": 0}
+        self._count = {"acted": 0, "resampled": 0, "pending": 0, "logged_resampled": 0}
+        # Weights of acted states not yet folded into the statistics, ``(B, m, n)`` each: the
+        # parameters do not change while collecting, so one batched pass per rollout replaces
+        # the per-step reductions.
+        self._pending: list[th.Tensor] = []
+
+    def extra_repr(self) -> str:
+        """The particle layout and the resampling settings, for ``print(model.policy)``."""
+        loc = self.loc.detach()
+        span = f"[{float(loc.min()):.3g}, {float(loc.max()):.3g}]" + (" pre-tanh" if self.squashed else "")
+        std = self.log_std.detach().exp()
+        resample = (
+            f"resample_interval={self.resample_interval}, resample_threshold={self.resample_threshold:.4g}, "
+            f"resample_targets={self.resample_targets!r}, reset_moments={self.reset_moments}"
+            + (f", resample_jitter={self.resample_jitter}" if self.resample_jitter is not None else "")
+            if self.resample
+            else "resample=False"
+        )
+        return (
+            f"action_dim={self.action_dim}, n_particles={self.n_particles}, squashed={self.squashed}, "
+            f"loc in {span}, std in [{float(std.min()):.3g}, {float(std.max()):.3g}], learn_std={self.learn_std}, "
+            f"logits_gain={self.logits_gain}, {resample}"
+        )
+
+    def __getattr__(self, name: str) -> Any:
+        # Reading a statistics buffer folds the pending acted states first, so every reader
+        # (tests, plots, the resampling) sees the same numbers as with per-step updates.
+        if name in ParticleHead._STAT_BUFFERS:
+            self.flush_statistics()
+        return super().__getattr__(name)
 
     # ----- forward and statistics ---------------------------------------------------
     def forward(self, latent: th.Tensor) -> th.Tensor:
@@ -172,6 +237,11 @@ class ParticleHead(nn.Module):
         """Particle stds, ``(m, n)``."""
         return self.log_std.exp()
 
+    @property
+    def acted_states(self) -> int:
+        """Acted states counted since the last resampling (or reset), without a device sync."""
+        return self._count["acted"]
+
     @contextlib.contextmanager
     def tracking(self) -> Iterator[None]:
         """Within this context every mixture passed to :meth:`observe` counts as acted states."""
@@ -182,39 +252,67 @@ class ParticleHead(nn.Module):
             self._flags["tracking"] = False
 
     def observe(self, mixture: ParticleMixture) -> None:
-        """Feed the statistics with a mixture's weights when inside :meth:`tracking` (else no-op).
+        """Queue a mixture's weights as acted states when inside :meth:`tracking` (else no-op).
 
-        :param mixture: the mixture the policy is about to act with (its weights are reused)
+        The weights (already computed to act) are kept by reference and folded into the
+        statistics in one batched pass (:meth:`flush_statistics`) at the next gradient phase or
+        read of the statistics.
+
+        :param mixture: the mixture the policy is about to act with, batch ``(B,)``
         """
         if self._flags["tracking"]:
-            self.update_statistics(mixture.weights)
+            weights = mixture.weights.detach()
+            self._pending.append(weights)
+            self._count["acted"] += weights.shape[0]
+            if len(self._pending) >= self.MAX_PENDING:
+                self.flush_statistics()
+
+    @th.no_grad()
+    def flush_statistics(self) -> None:
+        """Fold the queued acted states into the running max / sum of the weights (one batched pass)."""
+        pending = self.__dict__.get("_pending")
+        if not pending:
+            return
+        buffers = self._buffers
+        w = th.cat(pending) if len(pending) > 1 else pending[0]  # (B, m, n)
+        pending.clear()
+        weight_max, weight_sum = buffers["weight_max"], buffers["weight_sum"]
+        assert weight_max is not None and weight_sum is not None
+        th.maximum(weight_max, w.amax(dim=0), out=weight_max)
+        weight_sum.add_(w.sum(dim=0))
+        self._set_counter("n_acted", self._count["acted"])
+        entropy_sum, states = buffers["log_entropy_sum"], buffers["log_states"]
+        assert entropy_sum is not None and states is not None
+        entropy_sum.add_(th.special.entr(w).sum())
+        states.add_(w.shape[0])
 
     @th.no_grad()
     def update_statistics(self, weights: th.Tensor) -> None:
-        """Fold a batch of acted states into the running max / sum of the weights.
+        """Fold a batch of acted states into the running max / sum of the weights now.
 
         :param weights: weights of the acted states, ``(B, m, n)``
         """
-        w = weights.detach()
-        if w.shape[0] == 1:  # one env: skip the batch reductions
-            th.maximum(self.weight_max, w[0], out=self.weight_max)
-            self.weight_sum.add_(w[0])
-        else:
-            th.maximum(self.weight_max, w.amax(dim=0), out=self.weight_max)
-            self.weight_sum.add_(w.sum(dim=0))
-        self.n_acted.add_(w.shape[0])
-        self.log_entropy_sum.add_(th.special.entr(w).sum())
-        self.log_states.add_(w.shape[0])
+        self._pending.append(weights.detach())
+        self._count["acted"] += weights.shape[0]
+        self.flush_statistics()
+
+    def _set_counter(self, name: str, value: float) -> None:
+        buffer = self._buffers[name]
+        assert buffer is not None
+        buffer.fill_(value)  # a host-to-device write, no sync
 
     def reset_statistics(self) -> None:
         """Forget the weight statistics and the acted-state counter."""
+        self._pending.clear()
         self.weight_max.zero_()
         self.weight_sum.zero_()
-        self.n_acted.zero_()
+        self._count["acted"] = 0
+        self._set_counter("n_acted", 0)
 
     def dead_mask(self) -> th.Tensor:
         """Which particles are dead, ``(m, n)`` bool (all False before any acted state)."""
-        if int(self.n_acted) == 0:
+        self.flush_statistics()
+        if self._count["acted"] == 0:
             return th.zeros_like(self.weight_max, dtype=th.bool)
         return self.weight_max < self.resample_threshold
 
@@ -225,37 +323,73 @@ class ParticleHead(nn.Module):
             call), ``resampled_total``, ``weight_entropy`` (mean over acted states, summed
             over dimensions; NaN if none)
         """
+        self.flush_statistics()
         states = int(self.log_states)
         entropy = float(self.log_entropy_sum) / states if states else float("nan")
         stats = {
             "dead_particles": float(self.dead_mask().sum()),
-            "resampled": float(self._log["resampled"]),
-            "resampled_total": float(self.n_resampled),
+            "resampled": float(self._count["logged_resampled"]),
+            "resampled_total": float(self._count["resampled"]),
             "weight_entropy": entropy,
         }
-        self._log["resampled"] = 0
+        self._count["logged_resampled"] = 0
         self.log_entropy_sum.zero_()
         self.log_states.zero_()
         return stats
 
+    def _save_to_state_dict(self, destination: dict[str, Any], prefix: str, keep_vars: bool) -> None:
+        self.flush_statistics()
+        super()._save_to_state_dict(destination, prefix, keep_vars)
+
+    def _load_from_state_dict(self, state_dict: Mapping[str, Any], prefix: str, *args: Any, **kwargs: Any) -> None:
+        self._pending.clear()
+        # Models saved before the counters became float64 hold long/bool tensors: cast them.
+        for name in ("n_acted", "n_resampled", "resample_pending"):
+            key = prefix + name
+            value = state_dict.get(key)
+            if isinstance(value, th.Tensor) and not value.is_floating_point():
+                state_dict[key] = value.to(th.float64)  # type: ignore[index]
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+        # One sync at load time refreshes the Python mirrors.
+        self._count["acted"] = int(self._buffers["n_acted"].item())  # type: ignore[union-attr]
+        self._count["resampled"] = int(self._buffers["n_resampled"].item())  # type: ignore[union-attr]
+        self._count["pending"] = int(self._buffers["resample_pending"].item())  # type: ignore[union-attr]
+
     # ----- resampling ---------------------------------------------------------------
     def mark_gradient_phase(self) -> None:
-        """Record that a gradient phase ran: a due resampling may happen at the next collection."""
-        self.resample_pending.fill_(True)
+        """Record that a gradient phase ran: a due resampling may happen at the next collection.
+
+        Also folds the acted states of the collection that just ended into the statistics.
+        """
+        self.flush_statistics()
+        if not self._count["pending"]:
+            self._count["pending"] = 1
+            self._set_counter("resample_pending", 1.0)
 
     def maybe_resample(self, optimizer: th.optim.Optimizer | None = None) -> ResamplePlan | None:
         """Resample if enabled, a gradient phase ran since the last collection, and the
         interval has passed. Call only at the start of a collection phase.
 
-        :param optimizer: optimizer whose moments of rewritten entries are reset
+        :param optimizer: optimizer whose moments of rewritten entries are set
         :return: what was rewritten, or None when no resampling was due
         """
-        if not bool(self.resample_pending):
+        if not self._count["pending"]:
             return None
-        self.resample_pending.fill_(False)
-        if not self.resample or int(self.n_acted) < self.resample_interval:
+        self._count["pending"] = 0
+        self._set_counter("resample_pending", 0.0)
+        if not self.resample or self._count["acted"] < self.resample_interval:
             return None
         return self.resample_particles(optimizer)
+
+    def _revived_loc(self, old_loc: th.Tensor, old_log_std: th.Tensor, targets: th.Tensor, i: int) -> th.Tensor:
+        """New means of the particles reviving next to ``targets`` of dimension ``i``, ``(len(targets),)``."""
+        u = th.empty(targets.numel(), device=old_loc.device).uniform_(-1.0, 1.0)
+        u = u + th.where(u < 0, -MIN_JITTER, MIN_JITTER)
+        if self.resample_jitter is not None and self.squashed:
+            # the reference's TD3/DDPG rule: a fixed jitter in tanh space, then back with atanh
+            c = th.tanh(old_loc[i, targets]) + self.resample_jitter * u
+            return th.atanh(c.clamp(-1.0 + ATANH_EPS, 1.0 - ATANH_EPS))
+        return old_loc[i, targets] + old_log_std[i, targets].exp() * u
 
     @th.no_grad()
     def resample_particles(self, optimizer: th.optim.Optimizer | None = None) -> ResamplePlan:
@@ -265,11 +399,12 @@ class ParticleHead(nn.Module):
         proportional to its running weight sum (among live particles with
         ``resample_targets="live"``, among all with ``"all"``, the reference's PPO setting);
         ``mu[i,j] = mu[i,t] + sigma[i,t] * u`` with ``u ~ U(-1, 1)`` kept ``MIN_JITTER`` away
-        from 0; ``log_sigma[i,j] = clip(log_sigma[i,t], -20, 2)``; the logits row and bias of
+        from 0 (with ``resample_jitter`` on a squashed head: ``atanh(tanh(mu[i,t]) + jitter * u)``);
+        ``log_sigma[i,j] = clip(log_sigma[i,t], -20, 2)``; the logits row and bias of
         ``t`` are copied to ``j`` and ``log(c + 1)`` is subtracted from both biases, ``c`` being
         the number of dead particles that chose ``t``, so the target's mass is shared between it
-        and its copies. Every value is read before any is written. With ``reset_moments`` the
-        optimizer moments of every rewritten entry are zeroed.
+        and its copies. Every value is read before any is written. With ``reset_moments`` every
+        revived entry gets its target's optimizer moments (:meth:`_copy_moments`).
 
         :param optimizer: optimizer holding this head's parameters (may be None)
         :return: what was rewritten (``plan.count`` particles)
@@ -283,18 +418,17 @@ class ParticleHead(nn.Module):
         weight, bias = self.logits_net.weight, self.logits_net.bias
         old_loc, old_log_std = self.loc.detach().clone(), self.log_std.detach().clone()
         old_weight, old_bias = weight.detach().clone(), bias.detach().clone()
+        weight_sum = self.weight_sum
         for i in range(self.action_dim):
             dead_j = th.nonzero(dead[i]).flatten()
             if dead_j.numel() == 0:
                 continue
             allowed = th.ones_like(dead[i]) if self.resample_targets == "all" else ~dead[i]
-            probs = th.where(allowed, self.weight_sum[i].clamp_min(0.0), th.zeros_like(self.weight_sum[i]))
+            probs = th.where(allowed, weight_sum[i].clamp_min(0.0), th.zeros_like(weight_sum[i]))
             if float(probs.sum()) <= 0.0:  # degenerate statistics: uniform over the allowed particles
                 probs = allowed.float()
             targets = th.multinomial(probs, dead_j.numel(), replacement=True)
-            u = th.empty(dead_j.numel(), device=self.loc.device).uniform_(-1.0, 1.0)
-            u = u + th.where(u < 0, -MIN_JITTER, MIN_JITTER)
-            self.loc[i, dead_j] = old_loc[i, targets] + old_log_std[i, targets].exp() * u
+            self.loc[i, dead_j] = self._revived_loc(old_loc, old_log_std, targets, i)
             self.log_std[i, dead_j] = old_log_std[i, targets].clamp(LOG_STD_MIN, LOG_STD_MAX)
             for t in targets.unique().tolist():
                 copies = dead_j[targets == t]
@@ -305,15 +439,19 @@ class ParticleHead(nn.Module):
                 if not dead[i, t]:
                     bias[t_row] = shifted
                     plan.rows.append(t_row)
+                    plan.row_sources.append(t_row)
                 weight[c_rows] = old_weight[t_row]
                 bias[c_rows] = shifted
                 plan.rows.extend(c_rows.tolist())
+                plan.row_sources.extend([t_row] * copies.numel())
             plan.entries.extend((i, int(j)) for j in dead_j)
+            plan.entry_sources.extend((i, int(t)) for t in targets)
         if optimizer is not None and self.reset_moments:
-            self._reset_moments(optimizer, plan)
+            self._copy_moments(optimizer, plan)
         self.reset_statistics()
-        self.n_resampled += plan.count
-        self._log["resampled"] += plan.count
+        self._count["resampled"] += plan.count
+        self._count["logged_resampled"] += plan.count
+        self._set_counter("n_resampled", self._count["resampled"])
         return plan
 
     @th.no_grad()
@@ -336,20 +474,40 @@ class ParticleHead(nn.Module):
         self.loc[ent_i, ent_j] = source.loc[ent_i, ent_j]
         self.log_std[ent_i, ent_j] = source.log_std[ent_i, ent_j]
 
-    def _reset_moments(self, optimizer: th.optim.Optimizer, plan: ResamplePlan) -> None:
-        """Zero every per-entry optimizer state (Adam's ``exp_avg``/``exp_avg_sq``, momenta...)
-        of the rewritten logits rows and particle entries."""
-        row_idx = th.as_tensor(plan.rows, dtype=th.long)
+    def _copy_moments(self, optimizer: th.optim.Optimizer, plan: ResamplePlan) -> None:
+        """Give every revived entry its target's per-entry optimizer state; leave the targets' own alone.
+
+        Per-entry state is every state tensor shaped like its parameter (Adam/AdamW's
+        ``exp_avg``/``exp_avg_sq``/``max_exp_avg_sq``, RMSprop's ``square_avg``/``grad_avg``/
+        ``momentum_buffer``, SGD's ``momentum_buffer``); per-tensor state (Adam's ``step``) is
+        shared and stays. A copy then starts with its target's moments under the same bias
+        correction, so its next steps are its target's (they coincide while their gradients
+        do), never the amplified steps that zeroed moments give once ``step`` is large
+        (spec/PFPN.md §3).
+        """
+        rows = th.as_tensor(plan.rows, dtype=th.long)
+        row_src = th.as_tensor(plan.row_sources, dtype=th.long)
         ent_i, ent_j = plan.entry_index()
-        targets: list[tuple[th.Tensor, tuple[th.Tensor, ...]]] = [
-            (self.logits_net.weight, (row_idx,)),
-            (self.logits_net.bias, (row_idx,)),
-            (self.loc, (ent_i, ent_j)),
+        src_i, src_j = plan.entry_source_index()
+        targets: list[tuple[th.Tensor, tuple[th.Tensor, ...], tuple[th.Tensor, ...]]] = [
+            (self.logits_net.weight, (rows,), (row_src,)),
+            (self.logits_net.bias, (rows,), (row_src,)),
+            (self.loc, (ent_i, ent_j), (src_i, src_j)),
         ]
         if isinstance(self.log_std, nn.Parameter):
-            targets.append((self.log_std, (ent_i, ent_j)))
-        for param, index in targets:
+            targets.append((self.log_std, (ent_i, ent_j), (src_i, src_j)))
+        for param, dst, src in targets:
             state = optimizer.state.get(param, {})
             for value in state.values():
                 if isinstance(value, th.Tensor) and value.shape == param.shape:
-                    value[index] = 0.0
+                    value[dst] = value[src]  # the right side is a copy: every source is read first
+
+
+def init_logits_layer(layer: nn.Linear, gain: float) -> None:
+    """Orthogonal weights with ``gain`` and a zero bias (SB3's ``init_weights`` rule).
+
+    :param layer: the logits layer
+    :param gain: orthogonal gain (SB3 action heads: 0.01; the PFPN reference: 1.0)
+    """
+    nn.init.orthogonal_(layer.weight, gain=gain)
+    nn.init.zeros_(layer.bias)

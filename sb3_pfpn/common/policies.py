@@ -107,11 +107,13 @@ class PFPNOnPolicyMixin:
         self.action_net = self.make_particle_head(self.mlp_extractor.latent_dim_pi)  # type: ignore[attr-defined]
         self.value_net = nn.Linear(self.mlp_extractor.latent_dim_vf, 1)  # type: ignore[attr-defined]
         if self.ortho_init:  # type: ignore[attr-defined]
-            # SB3's gains; the logits layer gets 0.01 so the initial weights are near uniform.
+            # SB3's gains; the logits layer gets SB3's action-head 0.01 (initial weights near uniform)
+            # unless logits_gain is set (the reference: 1.0, its output layer has no activation).
+            gain = self.particle_options.logits_gain
             module_gains: dict[nn.Module, float] = {
                 self.features_extractor: np.sqrt(2),  # type: ignore[attr-defined]
                 self.mlp_extractor: np.sqrt(2),  # type: ignore[attr-defined]
-                self.action_net: 0.01,
+                self.action_net: 0.01 if gain is None else gain,
                 self.value_net: 1,
             }
             if not self.share_features_extractor:  # type: ignore[attr-defined]
