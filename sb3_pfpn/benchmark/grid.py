@@ -20,7 +20,7 @@ import hashlib
 import json
 import shlex
 import sys
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from itertools import product
 from typing import Any
 
@@ -82,6 +82,8 @@ class Job:
     :param eval_episodes: episodes per evaluation
     :param n_particles: PFPN particles per action dimension
     :param n_bins: DISCRETE bins per action dimension
+    :param policy_kwargs: further policy kwargs of this job (an ablation: ``{"logits_gain": 1.0}``);
+        they enter the label, the settings and the key
     """
 
     algo: str
@@ -93,6 +95,7 @@ class Job:
     eval_episodes: int = 10
     n_particles: int = 10
     n_bins: int = 11
+    policy_kwargs: dict[str, Any] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
         if self.algo not in ALGO_SETTINGS:
@@ -118,7 +121,10 @@ class Job:
     def label(self) -> str:
         """The family with its knob: ``gaussian``, ``discrete11``, ``pfpn10``."""
         knob = POLICY_FAMILIES[self.family][2]
-        return self.family + (str(getattr(self, knob)) if knob else "")
+        label = self.family + (str(getattr(self, knob)) if knob else "")
+        if self.policy_kwargs:
+            label += "[" + ",".join(f"{k}={v}" for k, v in sorted(self.policy_kwargs.items())) + "]"
+        return label
 
     def settings(self) -> dict[str, Any]:
         """Everything that determines the run apart from the seed (recorded with the result)."""
@@ -127,6 +133,7 @@ class Job:
         knob = POLICY_FAMILIES[self.family][2]
         if knob:
             policy_kwargs[knob] = getattr(self, knob)
+        policy_kwargs.update(self.policy_kwargs)
         return {
             "algo": self.algo,
             "policy": self.policy,
@@ -145,7 +152,7 @@ class Job:
         digest = hashlib.sha1(json.dumps(self.settings(), sort_keys=True).encode()).hexdigest()[:10]
         return f"{self.algo}/{self.label}/{self.env_id}/seed{self.seed}/{digest}"
 
-    def command(self, results: str, python: str | None = None, **options: str) -> list[str]:
+    def command(self, results: str, python: str | None = None, **options: str | None) -> list[str]:
         """The command line that runs this job alone (for any scheduler).
 
         :param results: the results file to append to
@@ -162,7 +169,7 @@ class Job:
                 argv += ["--" + name.replace("_", "-"), str(value)]
         return argv
 
-    def shell(self, results: str, **options: str) -> str:
+    def shell(self, results: str, **options: str | None) -> str:
         """:meth:`command` as one shell-quoted line."""
         return shlex.join(self.command(results, **options))
 
