@@ -42,7 +42,32 @@ def _schedule(value: float | Schedule) -> Schedule:
 
 
 def _flat(tensors: dict[str, th.Tensor]) -> th.Tensor:
+    """Concatenate a parameter dict into one ``(n,)`` vector (in the dict's order)."""
     return th.cat([t.reshape(-1) for t in tensors.values()])
+
+
+def _flat_batched(tensors: dict[str, th.Tensor]) -> th.Tensor:
+    """Concatenate per-sample parameter tensors ``(B, *shape)`` into ``(B, n)``."""
+    return th.cat([t.reshape(t.shape[0], -1) for t in tensors.values()], dim=1)
+
+
+def _per_output_grads(outputs: th.Tensor, params: list[th.Tensor]) -> th.Tensor:
+    """Gradients of each entry of ``outputs`` ``(K,)`` w.r.t. ``params``, flat ``(K, n)`` (one batched backward)."""
+    if outputs.numel() == 1:
+        grads = th.autograd.grad(outputs.sum(), params, allow_unused=True)
+        return th.cat([(th.zeros_like(p) if g is None else g).reshape(1, -1) for g, p in zip(grads, params, strict=True)], 1)
+    eye = th.eye(outputs.numel(), device=outputs.device)
+    grads = th.autograd.grad(outputs, params, grad_outputs=eye, is_grads_batched=True, allow_unused=True)
+    k = outputs.numel()
+    return th.cat([(th.zeros(k, p.numel()) if g is None else g.reshape(k, -1)) for g, p in zip(grads, params, strict=True)], 1)
+
+
+def _add_flat(params: list[th.Tensor], step: th.Tensor) -> None:
+    """``p += step`` for ``params``, ``step`` flat ``(n,)`` in their order."""
+    start = 0
+    for p in params:
+        p.add_(step[start : start + p.numel()].view_as(p))
+        start += p.numel()
 
 
 class DivergenceError(RuntimeError, ValueError):
@@ -79,6 +104,10 @@ class DPG(OffPolicyAlgorithm):
     :param variant: ``"copdac_q"`` or ``"copdac_gq"``
     :param natural: natural actor step ``theta += alpha_theta w``
     :param critic: ``"td"`` (the paper's incremental critics) or ``"lstsq"`` (batch least squares)
+    :param normalize_critic_step: divide each transition's critic increments (21)/(22) by
+        ``1 + alpha_w |phi(s, a)|^2 + alpha_v |grad_v V(s)|^2`` (and (27) by ``1 + alpha_u |phi|^2``),
+        the normalised-LMS step: one update never overshoots the transition's own TD error, whatever
+        the feature scale. A deviation from the paper (``False``: the paper's (21)/(22))
     :param incremental: update on every new transition once, in order (the paper); ``False``
         averages the updates over ``batch_size`` transitions sampled from the replay buffer
     :param buffer_size: replay buffer size
@@ -113,6 +142,7 @@ class DPG(OffPolicyAlgorithm):
         variant: str = "copdac_q",
         natural: bool = False,
         critic: str = "td",
+        normalize_critic_step: bool = False,
         incremental: bool = True,
         buffer_size: int = 100_000,
         learning_starts: int = 0,
@@ -148,6 +178,7 @@ class DPG(OffPolicyAlgorithm):
             raise ValueError("critic='lstsq' fits a batch: pass incremental=False and batch_size >= the number of features")
         self.alpha_theta, self.alpha_w, self.alpha_v, self.alpha_u = alpha_theta, alpha_w, alpha_v, alpha_u
         self.variant, self.natural, self.critic, self.incremental = variant, natural, critic, incremental
+        self.normalize_critic_step = normalize_critic_step
         super().__init__(
             policy,
             env,
@@ -192,12 +223,16 @@ class DPG(OffPolicyAlgorithm):
 
     # ----- data ---------------------------------------------------------------------
     def _new_transitions(self) -> list[ReplayBufferSamples]:
-        """Every transition stored since the last update, oldest first (incremental mode)."""
+        """Every transition stored since the last update, oldest first, one sample each (incremental mode)."""
         n_new = min(self.num_timesteps - self._trained_upto, self.replay_buffer.buffer_size)
         self._trained_upto = self.num_timesteps
-        pos = self.replay_buffer.pos
-        indices = [(pos - n_new + k) % self.replay_buffer.buffer_size for k in range(n_new)]
-        return [self.replay_buffer._get_samples(np.array([i]), env=self._vec_normalize_env) for i in indices]
+        if n_new <= 0:
+            return []
+        pos, size = self.replay_buffer.pos, self.replay_buffer.buffer_size
+        data = self.replay_buffer._get_samples(np.arange(pos - n_new, pos) % size, env=self._vec_normalize_env)
+        if n_new == 1:
+            return [data]
+        return [ReplayBufferSamples(*(t[k : k + 1] for t in data)) for k in range(n_new)]
 
     def _recent_transitions(self, n: int) -> ReplayBufferSamples:
         """The ``n`` most recent transitions as one batch (the least-squares critic's batch)."""
@@ -207,82 +242,150 @@ class DPG(OffPolicyAlgorithm):
         return self.replay_buffer._get_samples(indices, env=self._vec_normalize_env)
 
     def _to_env_actions(self, scaled: th.Tensor) -> th.Tensor:
-        """Buffer actions live in [-1, 1]; the actor acts in the env's units."""
-        low = th.as_tensor(self.action_space.low, device=scaled.device)
-        high = th.as_tensor(self.action_space.high, device=scaled.device)
-        return low + (scaled + 1.0) * 0.5 * (high - low)
+        """Buffer actions ``(B, m)`` live in [-1, 1]; the actor acts in the env's units."""
+        if not hasattr(self, "_action_low"):
+            self._action_low = th.as_tensor(self.action_space.low, device=scaled.device)
+            self._action_half_range = th.as_tensor((self.action_space.high - self.action_space.low) / 2, device=scaled.device)
+        return self._action_low + (scaled + 1.0) * self._action_half_range
 
     # ----- the updates ----------------------------------------------------------------
-    def compatible_terms(self, obs: th.Tensor, actions: th.Tensor) -> dict[str, Any]:
-        """``mu(s)``, ``J^T w``, ``J^T u`` and the vjp function of ``mu`` at ``s`` (no J materialised).
+    def actor_jacobian(self, obs: th.Tensor, feats: th.Tensor | None = None) -> tuple[th.Tensor, th.Tensor]:
+        """``mu(s)`` and the Jacobian ``J(s) = grad_theta mu_theta(s)`` per sample, from one actor forward.
+
+        Linear actor on parameter-free features (``LinearPolicy``): the closed form
+        ``J(s) = phi(s) (x) I_m`` (plus ``I_m`` for the bias). Otherwise one forward and ``m * B``
+        vector-Jacobian products (``vmap``), i.e. one batched backward pass.
+
+        :param obs: observations ``(B, ...)``
+        :param feats: the (parameter-free) features of ``obs`` ``(B, d)`` when already computed
+        :return: ``mu`` ``(B, m)`` and ``J`` ``(B, n, m)``
+        """
+        actor = self.policy.actor
+        if actor.is_linear:
+            feats = actor.features(obs) if feats is None else feats  # (B, d)
+            layer = actor.head[0]
+            batch, m = feats.shape[0], layer.out_features
+            eye = th.eye(m, device=feats.device)
+            jac = (feats[:, None, :, None] * eye[None, :, None, :]).reshape(batch, -1, m)  # (B, m*d, m) row-major weight
+            if layer.bias is not None:
+                jac = th.cat([jac, eye.expand(batch, m, m)], dim=1)
+            return layer(feats), jac
+        with th.enable_grad():
+            mu = actor(obs)  # (B, m), the one forward
+            rows = _per_output_grads(mu.reshape(-1), self.policy.actor_params)  # (B*m, n): row (b, j) = grad mu_j(s_b)
+        batch, m = mu.shape
+        return mu.detach(), rows.view(batch, m, -1).transpose(1, 2)
+
+    def compatible_terms(self, obs: th.Tensor, actions: th.Tensor, feats: th.Tensor | None = None) -> dict[str, Any]:
+        """``mu(s)``, ``J^T w``, ``J^T u``, ``phi(s, a)`` per sample and the map ``c -> sum_b J(s_b) c_b``.
+
+        In incremental mode (one sample) and for linear actors the Jacobian is built (one actor
+        forward, see :meth:`actor_jacobian`); for minibatches of a neural actor ``torch.func``
+        ``jvp``/``vjp`` compute the same products without materialising ``J``.
 
         :param obs: observations ``(B, ...)``
         :param actions: behaviour actions in env units ``(B, m)``
-        :return: ``mu`` ``(B, m)``, ``jw`` and ``ju`` ``(B, m)``, ``diff = a - mu`` ``(B, m)``, ``vjp``
+        :param feats: parameter-free features of ``obs`` ``(B, d)``, if already computed
+        :return: ``mu`` ``(B, m)``, ``jw`` and ``ju`` ``(B, m)`` (``ju`` None for COPDAC-Q), ``diff = a - mu``
+            ``(B, m)``, ``phi`` ``(B, n)`` and ``vjp`` (``(B, m)`` cotangents to an ``(n,)`` vector)
         """
         policy = self.policy
+        gq = self.variant == "copdac_gq"
+        if policy.actor.is_linear or actions.shape[0] * actions.shape[1] <= 8:
+            mu, jac = self.actor_jacobian(obs, feats)
+            diff = actions - mu
+            jw = th.einsum("bnm,n->bm", jac, policy.w)
+            ju = th.einsum("bnm,n->bm", jac, policy.u) if gq else None
+            phi = th.einsum("bnm,bm->bn", jac, diff)
+            return {"mu": mu, "jw": jw, "ju": ju, "diff": diff, "phi": phi, "vjp": lambda c: th.einsum("bnm,bm->n", jac, c)}
         params = {k: v.detach() for k, v in policy.actor.named_parameters()}
 
         def mu_of(p: dict[str, th.Tensor]) -> th.Tensor:
             return functional_call(policy.actor, p, (obs,))
 
         mu, jw = jvp(mu_of, (params,), (policy.unflatten(policy.w),))
-        ju = jvp(mu_of, (params,), (policy.unflatten(policy.u),))[1] if self.variant == "copdac_gq" else None
+        ju = jvp(mu_of, (params,), (policy.unflatten(policy.u),))[1] if gq else None
         _, vjp_fn = vjp(mu_of, params)
-        return {"mu": mu, "jw": jw, "ju": ju, "diff": actions - mu, "vjp": lambda c: _flat(vjp_fn(c)[0])}
+        diff = actions - mu
+        batch = diff.shape[0]
+        per_sample = th.eye(batch, device=diff.device).unsqueeze(-1) * diff.unsqueeze(0)  # (B, B, m)
+        phi = vmap(lambda c: _flat(vjp_fn(c)[0]))(per_sample)  # (B, n)
+        return {"mu": mu, "jw": jw, "ju": ju, "diff": diff, "phi": phi, "vjp": lambda c: _flat(vjp_fn(c)[0])}
 
-    def _update(self, data: ReplayBufferSamples, alphas: dict[str, float]) -> dict[str, float]:
-        """One COPDAC update averaged over the transitions in ``data``."""
+    def value_and_grad(
+        self, obs: th.Tensor, n_grads: int | None = None, feats: th.Tensor | None = None
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """``V^v(s)`` and ``grad_v V^v(s)`` per sample (closed form ``[phi_V(s), 1]`` for a linear baseline).
+
+        :param obs: observations ``(B, ...)``
+        :param n_grads: gradients of the first ``n_grads`` samples only (default: all)
+        :param feats: parameter-free features of ``obs`` ``(B, d_V)``, if already computed
+        :return: values ``(B,)`` and gradients ``(n_grads, n_v)`` (the order of ``value_net.parameters()``)
+        """
+        n_grads = obs.shape[0] if n_grads is None else n_grads
+        net = self.policy.value_net
+        if net.is_linear:
+            feats = net.features(obs) if feats is None else feats  # (B, d_V)
+            values = net.head(feats).squeeze(-1)
+            ones = th.ones(feats.shape[0], 1, device=feats.device)
+            grads = th.cat([feats, ones], dim=1) if net.head[0].bias is not None else feats
+            return values, grads[:n_grads]
+        with th.enable_grad():
+            values = net(obs).squeeze(-1)  # (B,)
+            grads = _per_output_grads(values[:n_grads], self.policy.value_params)
+        return values.detach(), grads
+
+    def _update(self, data: ReplayBufferSamples, alphas: dict[str, float]) -> dict[str, th.Tensor]:
+        """One COPDAC update averaged over the transitions in ``data`` (all increments from the old parameters)."""
         policy, gamma = self.policy, self.gamma
         actions = self._to_env_actions(data.actions)
-        terms = self.compatible_terms(data.observations, actions)
-        diff, vjp_fn = terms["diff"], terms["vjp"]
+        both = th.cat([data.observations, data.next_observations])
+        # actor and baseline build the same extractor: parameter-free features are computed once for both
+        feats = policy.value_net.features(both) if policy.actor.has_fixed_features and policy.value_net.is_linear else None
+        terms = self.compatible_terms(data.observations, actions, None if feats is None else feats[: actions.shape[0]])
+        diff, phi = terms["diff"], terms["phi"]
         batch = diff.shape[0]
-        not_done = 1.0 - data.dones.flatten()
-        rewards = data.rewards.flatten()
-        advantage = (diff * terms["jw"]).sum(-1)  # phi(s, a)^T w
-        value_params = list(policy.value_net.parameters())
-        with th.no_grad():
-            v_next = policy.predict_values(data.next_observations)
         if self.critic == "lstsq":
-            return self._lstsq_update(data, terms, rewards + gamma * not_done * v_next, alphas)
-        v_s = policy.predict_values(data.observations)
-        delta = (rewards + gamma * not_done * v_next - v_s - advantage).detach()  # (16)
-        # actor (20)/(24) or natural, critic (21)/(25)
-        theta_step = policy.w.clone() if self.natural else vjp_fn(terms["jw"] / batch)
-        w_step = vjp_fn(delta.unsqueeze(-1) * diff / batch)
-        value_objective = (delta * v_s).mean()  # (22): grad_v of it is mean(delta * grad_v V(s))
-        if self.variant == "copdac_gq":
-            phi_u = (diff * terms["ju"]).sum(-1)
-            v_next_g = policy.predict_values(data.next_observations)
-            value_objective = value_objective - (gamma * not_done * phi_u.detach() * v_next_g).mean()  # (26)
-            u_step = vjp_fn((delta - phi_u).unsqueeze(-1) * diff / batch)  # (27)
-        v_grads = th.autograd.grad(value_objective, value_params)
+            with th.no_grad():
+                v_next = policy.predict_values(data.next_observations)
+            not_done = 1.0 - data.dones.flatten()
+            return self._lstsq_update(data, terms, data.rewards.flatten() + gamma * not_done * v_next, alphas)
+        gq = self.variant == "copdac_gq"
+        values, grads = self.value_and_grad(both, 2 * batch if gq else batch, feats)  # one baseline pass for s and s'
+        v_s, v_next, g_s, g_next = values[:batch], values[batch:], grads[:batch], grads[batch:]
         with th.no_grad():
+            not_done = 1.0 - data.dones.flatten()
+            advantage = (diff * terms["jw"]).sum(-1)  # phi(s, a)^T w
+            delta = data.rewards.flatten() + gamma * not_done * v_next - v_s - advantage  # (16)
+            scale = th.ones_like(delta)
+            if self.normalize_critic_step:  # NLMS: one step removes at most the transition's own TD error
+                scale = 1.0 / (1.0 + alphas["alpha_w"] * phi.square().sum(-1) + alphas["alpha_v"] * g_s.square().sum(-1))
+            # actor (20)/(24), or the natural step
+            theta_step = policy.w.clone() if self.natural else terms["vjp"](terms["jw"] / batch)
+            w_step = ((scale * delta).unsqueeze(-1) * phi).mean(0)  # (21)/(25)
+            v_step = ((scale * delta).unsqueeze(-1) * g_s).mean(0)  # (22)
+            if gq:
+                phi_u = (diff * terms["ju"]).sum(-1)  # phi(s, a)^T u
+                v_step -= ((scale * gamma * not_done * phi_u).unsqueeze(-1) * g_next).mean(0)  # (26)
+                u_scale = 1.0 / (1.0 + alphas["alpha_u"] * phi.square().sum(-1)) if self.normalize_critic_step else 1.0
+                u_step = ((u_scale * (delta - phi_u)).unsqueeze(-1) * phi).mean(0)  # (27)
             self._add_to_actor(alphas["alpha_theta"] * theta_step)
             policy.w.add_(alphas["alpha_w"] * w_step)
-            for p, g in zip(value_params, v_grads, strict=True):
-                p.add_(alphas["alpha_v"] * g)
-            if self.variant == "copdac_gq":
+            _add_flat(policy.value_params, alphas["alpha_v"] * v_step)
+            if gq:
                 policy.u.add_(alphas["alpha_u"] * u_step)
-        return {
-            "td_error": float(delta.abs().mean()),
-            "advantage": float(advantage.mean()),
-            "theta_step": float(theta_step.norm()),
-        }
+        return {"td_error": delta.abs().mean(), "advantage": advantage.mean(), "theta_step": theta_step.norm()}
 
     def _lstsq_update(
         self, data: ReplayBufferSamples, terms: dict[str, Any], target: th.Tensor, alphas: dict[str, float]
-    ) -> dict[str, float]:
+    ) -> dict[str, th.Tensor]:
         """COPDAC-B: least-squares fit of ``[w, v, b]`` on the batch, then the actor step."""
-        policy, diff = self.policy, terms["diff"]
-        batch = diff.shape[0]
-        eye = th.eye(batch, device=diff.device).unsqueeze(-1)  # per-sample cotangents
-        phi = vmap(terms["vjp"])(eye * diff.unsqueeze(0))  # (B, n): phi(s_b, a_b)
+        policy, phi = self.policy, terms["phi"]
+        batch = phi.shape[0]
         linear = policy.value_net.head[-1]
         with th.no_grad():
-            phi_v = policy.value_net.features_extractor(data.observations.float())
-            design = th.cat([phi, phi_v, th.ones(batch, 1, device=diff.device)], dim=1)
+            phi_v = policy.value_net.features(data.observations)
+            design = th.cat([phi, phi_v, th.ones(batch, 1, device=phi.device)], dim=1)
             # gelsd (SVD, minimum norm): deterministic also for rank-deficient designs (constant features),
             # where torch's default gelsy driver is not
             solution = th.linalg.lstsq(design.double(), target.double().unsqueeze(-1), driver="gelsd")
@@ -291,20 +394,15 @@ class DPG(OffPolicyAlgorithm):
             policy.w.copy_(solution[:n])
             linear.weight.copy_(solution[n:-1].view_as(linear.weight))
             linear.bias.copy_(solution[-1:])
-            jw = th.func.jvp(
-                lambda p: functional_call(policy.actor, p, (data.observations,)),
-                ({k: v.detach() for k, v in policy.actor.named_parameters()},),
-                (policy.unflatten(policy.w),),
-            )[1]
-        theta_step = policy.w.clone() if self.natural else terms["vjp"](jw / batch)
-        with th.no_grad():
+            jw = self.compatible_terms(data.observations, self._to_env_actions(data.actions))["jw"]  # J^T w, new w
+            theta_step = policy.w.clone() if self.natural else terms["vjp"](jw / batch)
             self._add_to_actor(alphas["alpha_theta"] * theta_step)
-        residual = design @ solution.unsqueeze(-1) - target.unsqueeze(-1)
-        return {"td_error": float(residual.abs().mean()), "advantage": 0.0, "theta_step": float(theta_step.norm())}
+            residual = design @ solution.unsqueeze(-1) - target.unsqueeze(-1)
+        return {"td_error": residual.abs().mean(), "advantage": th.zeros(()), "theta_step": theta_step.norm()}
 
     def _add_to_actor(self, step: th.Tensor) -> None:
-        for p, s in zip(self.policy.actor.parameters(), self.policy.unflatten(step).values(), strict=True):
-            p.add_(s)
+        """``theta += step`` (flat ``(n,)``)."""
+        _add_flat(self.policy.actor_params, step)
 
     def train(self, gradient_steps: int, batch_size: int = 1) -> None:
         """Apply the COPDAC updates (SB3's ``train`` hook)."""
@@ -316,9 +414,11 @@ class DPG(OffPolicyAlgorithm):
             batches = [self._recent_transitions(batch_size)]
         else:
             batches = [self.replay_buffer.sample(batch_size, env=self._vec_normalize_env) for _ in range(gradient_steps)]
-        stats: list[dict[str, float]] = [self._update(data, alphas) for data in batches]
+        stats = [self._update(data, alphas) for data in batches]
         self._n_updates += len(batches)
-        if not (th.isfinite(self.policy.w).all() and all(th.isfinite(p).all() for p in self.policy.parameters())):
+        # one reduction over w and every parameter (a sum of finite values overflows only when they are huge)
+        total = self.policy.w.sum() + sum(p.sum() for p in self.policy.actor_params + self.policy.value_params)
+        if not th.isfinite(total):
             raise DivergenceError(
                 f"DPG diverged after {self._n_updates} updates (non-finite actor, critic or w) with step sizes {alphas}. "
                 "Reduce alpha_theta / alpha_w / alpha_v (the critic must learn faster than the actor, but stably), "
@@ -329,7 +429,7 @@ class DPG(OffPolicyAlgorithm):
             self.logger.record(f"train/{key}", value)
         if stats:
             for key in stats[0]:
-                self.logger.record(f"train/{key}", float(np.mean([s[key] for s in stats])))
+                self.logger.record(f"train/{key}", float(th.stack([s[key] for s in stats]).mean()))
             self.logger.record("train/w_norm", float(self.policy.w.norm()))
 
     def learn(
@@ -354,7 +454,7 @@ class DPG(OffPolicyAlgorithm):
         )
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_alpha_fns"]
+        return [*super()._excluded_save_params(), "_alpha_fns", "_action_low", "_action_half_range"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy"], []

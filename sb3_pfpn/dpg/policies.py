@@ -1,14 +1,17 @@
 """Policies of the DPG algorithm: a deterministic actor, compatible advantage weights, a baseline.
 
-``MlpPolicy``: neural actor ``mu_theta(s)`` (MLP on the features) and an MLP baseline V^v.
+``MlpPolicy``: neural actor ``mu_theta(s)`` (MLP on the features), by default bounded to the
+action Box by a scaled tanh, and an MLP baseline V^v.
 ``LinearPolicy``: ``mu_theta(s) = theta^T phi(s)`` and ``V^v(s) = v^T phi(s) + b`` on fixed
-features (e.g. :class:`~sb3_pfpn.common.features.TileCoding`), as in the paper.
+features (e.g. :class:`~sb3_pfpn.common.features.TileCoding`), as in the paper (unbounded; the
+environment caps the actions).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
@@ -19,7 +22,25 @@ from torch import nn
 
 from sb3_pfpn.common.features import resolve_features_extractor
 
-__all__ = ["DPGPolicy", "LinearPolicy", "MlpPolicy"]
+__all__ = ["BoxSquash", "DPGPolicy", "LinearPolicy", "MlpPolicy"]
+
+
+class BoxSquash(nn.Module):
+    """``low + (tanh(x) + 1) / 2 * (high - low)``: maps ``(B, m)`` pre-activations into the Box ``[low, high]``.
+
+    :param low: lower bounds ``(m,)``
+    :param high: upper bounds ``(m,)``
+    """
+
+    def __init__(self, low: np.ndarray, high: np.ndarray) -> None:
+        super().__init__()
+        # not persistent: models saved before this module existed load unchanged
+        self.register_buffer("low", th.as_tensor(low, dtype=th.float32), persistent=False)
+        self.register_buffer("half_range", th.as_tensor((high - low) / 2, dtype=th.float32), persistent=False)
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        """Actions ``(B, m)`` inside the Box."""
+        return self.low + (th.tanh(x) + 1.0) * self.half_range
 
 
 class _FeatureNet(nn.Module):
@@ -32,9 +53,24 @@ class _FeatureNet(nn.Module):
         self.observation_space, self.normalize_images = observation_space, normalize_images
         self.features_extractor, self.head = extractor, head
 
+    def features(self, obs: PyTorchObs) -> th.Tensor:
+        """The features extractor's output ``(B, d)``."""
+        return self.features_extractor(preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images))
+
     def forward(self, obs: PyTorchObs) -> th.Tensor:
-        features = self.features_extractor(preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images))
-        return self.head(features)
+        return self.head(self.features(obs))
+
+    @property
+    def has_fixed_features(self) -> bool:
+        """The features extractor has no parameters (tile coding, RBF, flatten), cached."""
+        if "_fixed" not in self.__dict__:
+            self.__dict__["_fixed"] = not any(True for _ in self.features_extractor.parameters())
+        return self.__dict__["_fixed"]
+
+    @property
+    def is_linear(self) -> bool:
+        """A single ``nn.Linear`` on parameter-free features: the Jacobian has a closed form."""
+        return self.has_fixed_features and len(self.head) == 1 and isinstance(self.head[0], nn.Linear)
 
 
 class DPGPolicy(BasePolicy):
@@ -49,6 +85,8 @@ class DPGPolicy(BasePolicy):
     :param value_net_arch: hidden layers of the baseline (``[]``: linear in the features, with a bias)
     :param activation_fn: activation of the hidden layers
     :param actor_bias: give the actor's output layer a bias
+    :param bounded_actor: end the actor with :class:`BoxSquash`, so ``mu(s)`` stays inside the action
+        Box (the paper's octopus actor has sigmoid outputs; its linear actors are unbounded)
     :param features_extractor_class: features extractor (the actor and the baseline each get one): a
         class, or its name (``"TileCoding"``, ``"RBFFeatures"``, ``"FlattenExtractor"``, or a dotted
         path) as zoo YAML must give it; see :func:`~sb3_pfpn.common.features.resolve_features_extractor`
@@ -65,6 +103,7 @@ class DPGPolicy(BasePolicy):
         value_net_arch: list[int] | None = None,
         activation_fn: type[nn.Module] = nn.Tanh,
         actor_bias: bool = True,
+        bounded_actor: bool = False,
         features_extractor_class: type[BaseFeaturesExtractor] | str = FlattenExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
         normalize_images: bool = True,
@@ -83,13 +122,19 @@ class DPGPolicy(BasePolicy):
         )
         self.net_arch = [64, 64] if net_arch is None else list(net_arch)
         self.value_net_arch = [64, 64] if value_net_arch is None else list(value_net_arch)
-        self.activation_fn, self.actor_bias = activation_fn, actor_bias
+        self.activation_fn, self.actor_bias, self.bounded_actor = activation_fn, actor_bias, bounded_actor
         m = get_action_dim(action_space)
         actor_fe = self.make_features_extractor()
         layers = create_mlp(actor_fe.features_dim, m, self.net_arch, activation_fn)
         if not actor_bias:
             last = layers[-1]
             layers[-1] = nn.Linear(last.in_features, last.out_features, bias=False)
+        if bounded_actor:
+            if not (np.all(np.isfinite(action_space.low)) and np.all(np.isfinite(action_space.high))):
+                raise ValueError(
+                    f"bounded_actor=True needs finite action bounds, got {action_space!r}; pass bounded_actor=False"
+                )
+            layers.append(BoxSquash(action_space.low, action_space.high))
         self.actor = _FeatureNet(observation_space, actor_fe, nn.Sequential(*layers), normalize_images)
         value_fe = self.make_features_extractor()
         self.value_net = _FeatureNet(
@@ -115,10 +160,37 @@ class DPGPolicy(BasePolicy):
             value_net_arch=self.value_net_arch,
             activation_fn=self.activation_fn,
             actor_bias=self.actor_bias,
+            bounded_actor=self.bounded_actor,
             features_extractor_class=self.features_extractor_class,
             features_extractor_kwargs=self.features_extractor_kwargs,
         )
         return data
+
+    @property
+    def actor_params(self) -> list[th.Tensor]:
+        """The actor's parameters ``theta`` in ``parameters()`` order (the order of ``w``), cached."""
+        if "_actor_params" not in self.__dict__:
+            self.__dict__["_actor_params"] = list(self.actor.parameters())
+        return self.__dict__["_actor_params"]
+
+    @property
+    def value_params(self) -> list[th.Tensor]:
+        """The baseline's parameters ``v`` in ``parameters()`` order, cached."""
+        if "_value_params" not in self.__dict__:
+            self.__dict__["_value_params"] = list(self.value_net.parameters())
+        return self.__dict__["_value_params"]
+
+    def set_training_mode(self, mode: bool) -> None:
+        """SB3's train/eval switch; a no-op when no module depends on the mode (no dropout, no normalisation layer).
+
+        SB3 calls it at every collection and every ``train()``, i.e. twice per step at ``train_freq=1``;
+        a module walk each time cost 12% of an incremental update.
+        """
+        if "_mode_dependent" not in self.__dict__:
+            kinds = (nn.modules.dropout._DropoutNd, nn.modules.batchnorm._NormBase)
+            self.__dict__["_mode_dependent"] = any(isinstance(mod, kinds) for mod in self.modules())
+        if self.__dict__["_mode_dependent"] and self.training != mode:
+            super().set_training_mode(mode)
 
     def forward(self, obs: PyTorchObs, deterministic: bool = True) -> th.Tensor:
         """``mu_theta(s)``, ``(B, m)``."""
@@ -141,7 +213,15 @@ class DPGPolicy(BasePolicy):
 
 
 class MlpPolicy(DPGPolicy):
-    """Neural actor and MLP baseline (``net_arch`` and ``value_net_arch`` default to ``[64, 64]``)."""
+    """Neural actor bounded to the action Box and MLP baseline (``net_arch``/``value_net_arch`` default ``[64, 64]``).
+
+    :param args: as :class:`DPGPolicy`
+    :param kwargs: as :class:`DPGPolicy`; ``bounded_actor`` defaults to ``True`` here
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("bounded_actor", True)
+        super().__init__(*args, **kwargs)
 
 
 class LinearPolicy(DPGPolicy):

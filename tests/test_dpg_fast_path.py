@@ -1,0 +1,104 @@
+"""DPG's fast paths and its defaults: closed-form linear Jacobian, one-forward Jacobian, mode switches, stability."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch as th
+
+import sb3_pfpn  # noqa: F401  (registers the envs)
+from sb3_pfpn import DPG, TileCoding
+from sb3_pfpn.dpg import DivergenceError
+from sb3_pfpn.dpg.policies import DPGPolicy
+
+
+def autograd_jacobian(policy: DPGPolicy, obs: th.Tensor) -> th.Tensor:
+    """``J(s)`` ``(n, m)`` of one observation ``(1, d)``, one backward per action dimension."""
+    mu = policy.actor(obs)[0]
+    params = list(policy.actor.parameters())
+    rows = [th.autograd.grad(mu[j], params, retain_graph=True) for j in range(mu.numel())]
+    return th.stack([th.cat([g.reshape(-1) for g in row]) for row in rows], 1)
+
+
+def test_closed_form_linear_jacobian_is_phi_kron_identity() -> None:
+    """LinearPolicy on tile coding, m = 2 (puddle world): J(s) = phi(s) (x) I_2 (plus I_2 for the bias)."""
+    model = DPG(
+        "LinearPolicy",
+        "sb3_pfpn/PuddleWorld-v0",
+        policy_kwargs=dict(features_extractor_class=TileCoding, features_extractor_kwargs=dict(n_tilings=3, n_tiles=4)),
+        seed=0,
+    )
+    assert model.policy.actor.is_linear
+    with th.no_grad():
+        for p in model.policy.actor.parameters():
+            p.normal_()
+    obs = th.rand(3, 2)
+    mu, jac = model.actor_jacobian(obs)
+    assert jac.shape == (3, model.policy.n_actor_params, 2)
+    for b in range(3):
+        th.testing.assert_close(jac[b], autograd_jacobian(model.policy, obs[b : b + 1]))
+    th.testing.assert_close(mu, model.policy.actor(obs))
+
+
+@pytest.mark.parametrize("batch", [1, 16])
+def test_mlp_terms_match_the_explicit_jacobian(batch: int) -> None:
+    """B = 1: one forward + per-output backward; B = 16: the torch.func jvp/vjp route. Both equal J built by hand."""
+    model = DPG("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[6]), variant="copdac_gq", seed=0)
+    policy = model.policy
+    with th.no_grad():
+        policy.w.normal_()
+        policy.u.normal_()
+    obs, actions = th.randn(batch, 3), th.rand(batch, 1) * 4 - 2
+    terms = model.compatible_terms(obs, actions)
+    for b in range(batch):
+        jac = autograd_jacobian(policy, obs[b : b + 1])  # (n, 1)
+        th.testing.assert_close(terms["jw"][b], jac.T @ policy.w)
+        th.testing.assert_close(terms["ju"][b], jac.T @ policy.u)
+        th.testing.assert_close(terms["phi"][b], jac @ terms["diff"][b], rtol=1e-5, atol=1e-6)
+
+
+def test_mode_switches_are_skipped_for_mode_free_policies(monkeypatch: pytest.MonkeyPatch) -> None:
+    """SB3 asks for a train/eval switch twice per step; a policy without dropout or batch norm never walks its modules."""
+    model = DPG("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[8], value_net_arch=[8]), seed=0)
+    calls = []
+    original = th.nn.Module.train
+
+    def counting_train(self: th.nn.Module, mode: bool = True) -> th.nn.Module:
+        calls.append(type(self).__name__)
+        return original(self, mode)
+
+    monkeypatch.setattr(th.nn.Module, "train", counting_train)
+    model.learn(50)
+    assert calls == []
+    assert model._n_updates == 50
+
+
+def test_default_mlp_policy_is_bounded_and_does_not_diverge_on_pendulum() -> None:
+    """The issue's report: the unbounded actor diverged after 268 updates of Pendulum-v1 (seed 0); the default does not."""
+    unbounded = DPG("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(bounded_actor=False), seed=0)
+    with pytest.raises(DivergenceError):
+        unbounded.learn(400)
+    model = DPG("MlpPolicy", "Pendulum-v1", seed=0)
+    model.learn(1500)
+    assert model._n_updates == 1500
+    obs = th.as_tensor(np.random.default_rng(0).uniform(-8, 8, size=(256, 3)), dtype=th.float32)
+    with th.no_grad():
+        mu = model.policy.actor(obs)
+    assert mu.abs().max() <= 2.0 and th.isfinite(model.policy.w).all()
+
+
+def test_normalized_critic_step_matches_hand_numbers() -> None:
+    """``normalize_critic_step=True``: (21)/(22) divided by 1 + alpha_w |phi|^2 + alpha_v |grad_v V|^2."""
+    from tests.test_dpg import ALPHAS, hand, state, tiny_model, transition
+
+    model = tiny_model(normalize_critic_step=True)
+    model._update(transition(), ALPHAS)
+    got, plain = state(model), hand()
+    s, mu, a = np.array([1.0, 0.5]), 0.2, 0.5
+    phi = np.array([s[0], s[1], 1.0]) * (a - mu)
+    grad_v = np.append(s, 1.0)
+    scale = 1.0 / (1.0 + 0.2 * phi @ phi + 0.3 * grad_v @ grad_v)
+    w0, v0 = np.array([0.3, -0.2, 0.1]), np.array([1.0, 2.0, -0.5])
+    np.testing.assert_allclose(got["w"], w0 + scale * (plain["w"] - w0), rtol=1e-5)
+    np.testing.assert_allclose(got["v"], v0 + scale * (plain["v_q"] - v0), rtol=1e-5)
+    np.testing.assert_allclose(got["theta"], plain["theta_q"], rtol=1e-5)  # the actor step is the paper's
