@@ -1,10 +1,15 @@
-"""Reproduce the DPG paper's bandit result: COPDAC-B vs SAC-B at m = 10, 25, 50 (BENCHMARKS.md §3).
+"""The DPG paper's bandit (section 5.1) by its protocol: COPDAC-B vs SAC-B at m = 10, 25, 50.
 
-For every m and method, each step size of the grid runs on every seed; the step size with the
-lowest median final cost is reported. Writes ``<out>/bandit.json`` (every curve), ``bandit.md``
-(table) and ``bandit.png`` (median cost of the mean action vs steps, log scale).
+Every (m, method, config, seed) is one job (the methods, configs and runs live in
+:mod:`sb3_pfpn.dpg.bandit_experiment`); finished jobs are appended to ``<out>/bandit.jsonl``
+(cost curve subsampled to ~60 log-spaced points, and the selection metric) and a rerun skips them.
+Selection: per (m, method), the config with the lowest mean over the seeds of
+``log10(mean cost of theta over the last 10% of batches)`` (a diverged run counts as +inf).
+Writes ``bandit.md`` (best configs, final costs, the COPDAC-B/SAC-B ratios) and ``bandit_m<m>.png``
+(one figure per m, like the paper's Figure 1: cost of the mean vs steps, log scale, median and
+min-max band over the seeds).
 
-Example::
+Example (the committed run)::
 
     python scripts/bandit_reproduction.py --dims 10 25 50 --seeds 0 1 2 3 4 --steps 20000
 """
@@ -13,116 +18,122 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import statistics
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import matplotlib
 import numpy as np
 import torch as th
-from bench_throughput import machine_info
 
-from sb3_pfpn.dpg.bandit_experiment import run_copdac_b, run_sac_b
+from sb3_pfpn.benchmark.run import append_record, load_records, machine_info
+from sb3_pfpn.dpg.bandit_experiment import METHODS, final_log_cost, run_config, subsample, sweep_configs
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-METHODS = ("COPDAC-B", "SAC-B (bias out)", "SAC-B (bias in)")
+
+def key(method: str, m: int, seed: int, steps: int, config: dict[str, float]) -> str:
+    """What makes two jobs the same."""
+    return json.dumps([method, m, seed, steps, sorted(config.items())])
 
 
-def job(method: str, m: int, seed: int, alpha: float, steps: int) -> dict[str, Any]:
-    """One run (in a worker process)."""
-    th.set_num_threads(1)
-    if method == "COPDAC-B":
-        curve = run_copdac_b(m, seed, alpha, steps)
-    else:
-        curve = run_sac_b(m, seed, alpha, steps, bias_in_gradient=method.endswith("in)"))
-    return {"method": method, "m": m, "seed": seed, "alpha": alpha, "curve": curve}
+def best_configs(runs: list[dict[str, Any]], m: int, method: str, seeds: list[int]) -> tuple[dict[str, float], list]:
+    """The best config of (m, method) over ``seeds`` and its runs."""
+    by: dict[str, list[dict[str, Any]]] = {}
+    for r in runs:
+        if r["m"] == m and r["method"] == method and r["seed"] in seeds:
+            by.setdefault(json.dumps(sorted(r["config"].items())), []).append(r)
+    complete = [rs for rs in by.values() if {r["seed"] for r in rs} >= set(seeds)]
+    best = min(complete, key=lambda rs: statistics.mean(r["metric"] for r in rs))
+    return best[0]["config"], sorted(best, key=lambda r: r["seed"])
 
 
-def steps_to(curve: list[list[float]], fraction: float) -> float:
-    """First step where the cost is below ``fraction`` of the initial cost (inf if never)."""
-    initial = curve[0][1]
-    return next((step for step, cost in curve if cost <= fraction * initial), float("inf"))
-
-
-def main() -> None:
-    """Run the grid, pick each cell's best step size, write the table and the plot."""
+def main(argv: list[str] | None = None) -> None:
+    """Run the missing jobs, then write the table and one plot per m."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--dims", nargs="+", type=int, default=[10, 25, 50])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
     parser.add_argument("--steps", type=int, default=20_000)
-    parser.add_argument("--copdac-alphas", nargs="+", type=float, default=[0.03, 0.1, 0.3, 1.0])
-    parser.add_argument("--sac-alphas", nargs="+", type=float, default=[0.003, 0.01, 0.03, 0.1])
-    parser.add_argument("--sac-bias-in-alphas", nargs="+", type=float, default=[1e-4, 3e-4, 1e-3, 3e-3])
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--methods", nargs="+", default=list(METHODS))
+    parser.add_argument("--alphas", nargs="+", type=float, default=[0.1, 0.3, 0.6, 0.9])
+    parser.add_argument("--sac-extra-alphas", nargs="+", type=float, default=[1e-3, 1e-2])
+    parser.add_argument("--variances", nargs="+", type=float, default=[1e-4, 1e-2, 1.0])
+    parser.add_argument("--alpha-ys", nargs="+", type=float, default=[1e-2, 1e-1, 1.0])
     parser.add_argument("--out-dir", default="benchmarks/results")
-    args = parser.parse_args()
-    grid = [
-        (meth, m, s, a)
-        for m in args.dims
-        for meth in METHODS
-        for a in {"COPDAC-B": args.copdac_alphas, "SAC-B (bias out)": args.sac_alphas}.get(meth, args.sac_bias_in_alphas)
-        for s in args.seeds
-    ]
-    with ProcessPoolExecutor(args.workers) as pool:
-        runs = list(pool.map(job, *zip(*grid, strict=True), [args.steps] * len(grid)))
-    best: dict[tuple[str, int], list[dict[str, Any]]] = {}
-    for meth in METHODS:
-        for m in args.dims:
-            by_alpha: dict[float, list[dict[str, Any]]] = {}
-            for r in runs:
-                if r["method"] == meth and r["m"] == m:
-                    by_alpha.setdefault(r["alpha"], []).append(r)
-            best[meth, m] = min(by_alpha.values(), key=lambda rs: statistics.median(x["curve"][-1][1] for x in rs))
+    args = parser.parse_args(argv)
+    th.set_num_threads(1)
     out = Path(args.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "bandit.json").write_text(json.dumps({"args": vars(args), "machine": machine_info(), "runs": runs}), "utf-8")
+    jsonl = out / "bandit.jsonl"
+    runs = load_records(jsonl) if jsonl.exists() else []
+    done = {key(r["method"], r["m"], r["seed"], r["steps"], r["config"]) for r in runs}
+    grids = {}
+    for meth in args.methods:
+        alphas = args.alphas + ([] if meth == "COPDAC-B" else args.sac_extra_alphas)
+        grids[meth] = sweep_configs(meth, alphas, args.variances, args.alpha_ys)
+    for m in args.dims:
+        for meth in args.methods:
+            for config in grids[meth]:
+                for seed in args.seeds:
+                    if key(meth, m, seed, args.steps, config) in done:
+                        continue
+                    curve = run_config(meth, m, seed, args.steps, config)
+                    record = {
+                        "method": meth, "m": m, "seed": seed, "steps": args.steps, "config": config,
+                        "metric": final_log_cost(curve), "final_cost": curve[-1][1], "curve": subsample(curve),
+                    }  # fmt: skip
+                    append_record(jsonl, record)
+                    runs.append(record)
+            print(f"m={m} {meth}: done", flush=True)
+    runs = [r for r in runs if r["steps"] == args.steps]
     info = machine_info()
     lines = [
-        "# The DPG paper's bandit: COPDAC-B vs SAC-B",
+        "# The DPG paper's bandit (section 5.1) by its protocol: COPDAC-B vs SAC-B",
         "",
-        f"- command: `{info['command']}`",
-        f"- date: {info['date']}; machine: {info['cpu_model']}, {info['cpu_count']} cores; "
-        f"sb3_pfpn {info['sb3_pfpn']}, torch {info['torch']}, stable-baselines3 {info['stable_baselines3']}",
-        f"- {args.steps} steps per run, seeds {args.seeds} (problem seed = run seed), theta_0 = 0, behaviour / initial "
-        f"std 1, a* = 4, C = rotated diag of random {{0.1, 1}}; step-size grids: COPDAC-B {args.copdac_alphas}, "
-        f"SAC-B bias out {args.sac_alphas}, bias in {args.sac_bias_in_alphas} (the best median final cost is reported; "
-        "inf = diverged)",
+        f"- command: `{info['command']}`; date: {info['date']}; machine: {info['cpu_model']}, {info['cpu_count']} "
+        f"cores; sb3_pfpn {info['sb3_pfpn']}, torch {info['torch']}",
+        f"- {args.steps} steps per run (batches of 2m steps, one actor step per batch), seeds {args.seeds} "
+        "(problem seed = run seed), theta_0 = 0, a* = 4, C = random rotation of diag of random {0.1, 1}",
+        f"- grids: mean step size {args.alphas} (SAC-B also {args.sac_extra_alphas}); variance (COPDAC-B "
+        f"sigma_beta^2, SAC-B initial exp(y), fixed-variance SAC-B's exp(y)) {args.variances}; SAC-B alpha_y "
+        f"{args.alpha_ys}",
+        "- selection: per (m, method), lowest mean over seeds of log10(mean cost of theta over the last 10% of "
+        "batches); the same seeds report (the paper: 'best parameters', 5 runs)",
         "",
-        "| m | method | best step size | steps to 1% of initial cost (median, min-max) | final cost (median, min-max) |",
+        "| m | method | best config | final cost of theta, median (min-max) | median ratio to COPDAC-B |",
         "|---|---|---|---|---|",
     ]
+    best = {(m, meth): best_configs(runs, m, meth, args.seeds) for m in args.dims for meth in args.methods}
     for m in args.dims:
-        for meth in METHODS:
-            rs = best[meth, m]
-            hits = [steps_to(r["curve"], 0.01) for r in rs]
-            finals = [r["curve"][-1][1] for r in rs]
-            lines.append(
-                f"| {m} | {meth} | {rs[0]['alpha']} | {statistics.median(hits):.0f} ({min(hits):.0f}-{max(hits):.0f}) "
-                f"| {statistics.median(finals):.3g} ({min(finals):.3g}-{max(finals):.3g}) |"
-            )
-    lines += ["", "Curves: `bandit.png`; every run: `bandit.json`.", ""]
+        ref = statistics.median(r["final_cost"] for r in best[m, "COPDAC-B"][1]) if "COPDAC-B" in args.methods else math.nan
+        for meth in args.methods:
+            config, rs = best[m, meth]
+            finals = [r["final_cost"] for r in rs]
+            med = statistics.median(finals)
+            label = " ".join(f"{k}={v:g}" for k, v in config.items())
+            lines.append(f"| {m} | {meth} | {label} | {med:.3g} ({min(finals):.3g} to {max(finals):.3g}) | {med / ref:.3g} |")
+    lines += ["", "Curves: `bandit_m<m>.png`; every run: `bandit.jsonl`.", ""]
     (out / "bandit.md").write_text("\n".join(lines), encoding="utf-8")
-    fig, axes = plt.subplots(1, len(args.dims), figsize=(4.5 * len(args.dims), 3.8), dpi=110, squeeze=False)
-    for ax, m in zip(axes[0], args.dims, strict=True):
-        for meth in METHODS:
-            rs = best[meth, m]
+    for m in args.dims:
+        fig, ax = plt.subplots(figsize=(5.5, 4), dpi=110)
+        for meth in args.methods:
+            config, rs = best[m, meth]
             x = np.array([p[0] for p in rs[0]["curve"]])
             ys = np.array([[p[1] for p in r["curve"]] for r in rs])
-            (line,) = ax.plot(x, np.median(ys, axis=0), label=f"{meth} (alpha {rs[0]['alpha']})")
+            (line,) = ax.plot(x, np.median(ys, axis=0), label=meth)
             ax.fill_between(x, ys.min(axis=0), ys.max(axis=0), color=line.get_color(), alpha=0.15)
+        ax.set_xscale("log")
         ax.set_yscale("log")
-        initial = best["COPDAC-B", m][0]["curve"][0][1]
-        ax.set_ylim(top=10 * initial)  # diverging runs leave the plot at the top
-        ax.set_title(f"m = {m}")
-        ax.set_xlabel("steps")
+        ax.set_ylim(top=10 * best[m, args.methods[0]][1][0]["curve"][0][1])
+        ax.set_title(f"bandit, m = {m}: cost of the mean action (median, min-max of {len(args.seeds)} runs)", fontsize=8)
+        ax.set_xlabel("time-steps")
+        ax.set_ylabel("cost")
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("cost of the mean action")
-    axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "bandit.png")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / f"bandit_m{m}.png")
+        plt.close(fig)
     print((out / "bandit.md").read_text(encoding="utf-8"))
 
 

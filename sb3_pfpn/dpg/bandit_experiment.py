@@ -1,62 +1,56 @@
-"""The DPG paper's continuous-bandit experiment (Silver et al. 2014, section 5.1).
+"""The DPG paper's continuous-bandit experiment (Silver et al. 2014, section 5.1), by the paper's protocol.
 
-COPDAC-B runs the package's own :class:`~sb3_pfpn.dpg.DPG` (``critic="lstsq"``, natural actor
-step, ``mu = theta``, behaviour ``N(theta, sigma_beta^2 I)``, one actor step per batch of 2m
-steps). SAC-B, the stochastic actor-critic baseline, adapts the mean and the log-std of
-``N(theta, diag(exp(2 y)))`` with a least-squares critic on the compatible features
-``psi = grad_{theta, y} log pi(a)`` (plus a bias) refitted on each batch of 2m steps and the
-natural step ``(theta, y) += alpha w``. The paper leaves unstated whether the critic's bias
-enters the gradient; ``bias_in_gradient=True`` uses ``F^-1 mean(psi (psi^T w + b))`` (the
-bias inside), ``False`` uses ``w`` alone.
+- **COPDAC-B** is the package's own :class:`~sb3_pfpn.dpg.DPG`: ``LinearPolicy`` on the constant
+  state without bias (``mu = theta``), behaviour ``N(theta, sigma_beta^2 I)``, least-squares critic
+  (``critic="lstsq"``) of the reward on ``[a - theta, 1, 1]`` refitted on each batch of ``2m`` steps,
+  one actor step per batch. The ``2m`` steps of a batch run as ``2m`` parallel one-step bandits
+  (a vectorised env: the same transitions, ``2m`` times fewer Python loops). With ``mu = theta``,
+  ``J = I`` and the actor step ``theta += alpha J J^T w`` equals the natural one.
+- **SAC-B** (numpy, a baseline of this experiment only): the isotropic Gaussian
+  ``N(theta, exp(y) I)`` (one scalar log-variance ``y``) adapting ``theta`` and ``y``; its critic
+  is the least-squares fit of the cost on ``[psi, 1]`` with the compatible features
+  ``psi = grad_{theta, y} log pi(a)``, refitted on each batch of ``2m`` steps; one vanilla
+  policy-gradient step per batch, ``(theta, y) -= (alpha_theta, alpha_y) * g``. Two readings of
+  the paper's eq. 3: ``g = mean(psi (psi^T w + b))`` (the full fitted Q, bias inside, "bias in")
+  and ``g = mean(psi psi^T) w`` (the bias kept out). ``fixed_y=True`` is the paper's second
+  experiment: the variance fixed (at COPDAC-B's ``sigma_beta^2``), the mean only adapted.
+
+Metric: the cost of the mean action ``theta`` after every batch (exploration is not penalised).
 """
 
 from __future__ import annotations
 
-import gymnasium as gym
+import math
+
 import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_pfpn.dpg.dpg import DPG
 from sb3_pfpn.envs.bandit import ContinuousBanditEnv
 
-__all__ = ["make_copdac_b", "run_copdac_b", "run_sac_b"]
+__all__ = ["LOG_Y_RANGE", "make_copdac_b", "run_copdac_b", "run_sac_b", "sac_b_gradient"]
 
-
-class _CostCurve(BaseCallback):
-    """Cost of the mean action after every update (every ``every`` steps)."""
-
-    def __init__(self, env: ContinuousBanditEnv, every: int) -> None:
-        super().__init__()
-        self.env, self.every, self.curve = env, every, []
-
-    def record(self) -> None:
-        theta = self.model.policy.actor.head[0].weight.detach().numpy()[:, 0]
-        self.curve.append((int(self.num_timesteps), self.env.cost(theta)))
-
-    def _on_training_start(self) -> None:
-        self.record()
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps % self.every == 0:
-            self.record()
-        return True
+#: SAC-B's log-variance ``y`` is clipped to this range (variance 1e-12 to 1e4) so that a run whose
+#: variance collapses stays finite; the paper gives no such detail.
+LOG_Y_RANGE = (math.log(1e-12), math.log(1e4))
 
 
 def make_copdac_b(m: int, seed: int, alpha: float, sigma: float = 1.0) -> tuple[DPG, ContinuousBanditEnv]:
-    """COPDAC-B as a :class:`DPG` model on the m-dimensional bandit (``theta_0 = 0``).
+    """COPDAC-B as a :class:`DPG` model on ``2m`` parallel copies of the m-dimensional bandit (``theta_0 = 0``).
 
     :param m: action dimension
     :param seed: seed of the problem (``C``) and of the run
-    :param alpha: actor step size (natural step ``theta += alpha w``)
+    :param alpha: actor step size (``theta += alpha w``)
     :param sigma: behaviour std ``sigma_beta`` in action units
-    :return: the model and the (unwrapped) bandit, whose ``cost`` scores ``theta``
+    :return: the model and one (unwrapped) bandit of the problem, whose ``cost`` scores ``theta``
     """
-    env = gym.make("sb3_pfpn/ContinuousBandit-v0", m=m, problem_seed=seed)
+    batch = 2 * m
+    env = make_vec_env("sb3_pfpn/ContinuousBandit-v0", n_envs=batch, seed=seed, env_kwargs=dict(m=m, problem_seed=seed))
     bound = float(env.action_space.high[0])
     noise = NormalActionNoise(np.zeros(m), np.full(m, sigma / bound))  # noise lives in the scaled space
-    batch = 2 * m
     model = DPG(
         "LinearPolicy",
         env,
@@ -66,16 +60,21 @@ def make_copdac_b(m: int, seed: int, alpha: float, sigma: float = 1.0) -> tuple[
         natural=True,
         alpha_theta=alpha,
         batch_size=batch,
-        train_freq=batch,
-        learning_starts=batch,
+        train_freq=1,  # one vectorised step = one batch of 2m transitions
+        learning_starts=0,
         action_noise=noise,
-        buffer_size=max(4 * batch, 1000),
+        buffer_size=4 * batch,
         seed=seed,
         device="cpu",
     )
     with th.no_grad():
         model.policy.actor.head[0].weight.zero_()  # theta = 0
-    return model, env.unwrapped
+    return model, ContinuousBanditEnv(m=m, problem_seed=seed)
+
+
+def copdac_b_theta(model: DPG) -> np.ndarray:
+    """COPDAC-B's ``theta`` ``(m,)`` (the mean action)."""
+    return model.policy.actor.head[0].weight.detach().numpy()[:, 0].astype(np.float64)
 
 
 def run_copdac_b(m: int, seed: int, alpha: float, steps: int, sigma: float = 1.0) -> list[tuple[int, float]]:
@@ -83,53 +82,149 @@ def run_copdac_b(m: int, seed: int, alpha: float, steps: int, sigma: float = 1.0
 
     :param m: action dimension
     :param seed: seed of the problem (``C``) and of the run
-    :param alpha: actor step size (natural step ``theta += alpha w``)
-    :param steps: environment steps
+    :param alpha: actor step size
+    :param steps: environment steps (a multiple of ``2m``)
     :param sigma: behaviour std ``sigma_beta`` in action units
-    :return: ``(step, cost of theta)`` after every update
+    :return: ``(step, cost of theta)`` at the start and after every batch (inf from a divergence on)
     """
     model, env = make_copdac_b(m, seed, alpha, sigma)
     curve = _CostCurve(env, 2 * m)
     model.learn(steps, callback=curve)
+    curve.record(steps)
     return curve.curve
 
 
+class _CostCurve(BaseCallback):
+    """Cost of COPDAC-B's ``theta`` after every batch (inf from a divergence on).
+
+    SB3 calls ``_on_step`` after each vectorised step and before that step's update, so the
+    ``theta`` seen at step ``t`` is the one after the batch ending at ``t - 2m``.
+    """
+
+    def __init__(self, env: ContinuousBanditEnv, batch: int) -> None:
+        super().__init__()
+        self.env, self.batch = env, batch
+        self.curve: list[tuple[int, float]] = []
+
+    def record(self, step: int) -> None:
+        """Append ``(step, cost of theta)``."""
+        theta = copdac_b_theta(self.model)
+        ok = np.all(np.isfinite(theta)) and np.all(np.abs(theta) < 1e6) and not (self.curve and math.isinf(self.curve[-1][1]))
+        self.curve.append((step, self.env.cost(theta) if ok else math.inf))
+
+    def _on_step(self) -> bool:
+        self.record(int(self.num_timesteps) - self.batch)
+        return True
+
+
+def sac_b_gradient(
+    actions: np.ndarray, costs: np.ndarray, theta: np.ndarray, y: float, bias_in_gradient: bool
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """SAC-B's critic fit and policy-gradient estimate of the expected cost from one batch.
+
+    :param actions: behaviour actions ``(B, m)`` drawn from ``N(theta, exp(y) I)``
+    :param costs: their costs ``(B,)``
+    :param theta: policy mean ``(m,)``
+    :param y: log-variance
+    :param bias_in_gradient: ``g = mean(psi (psi^T w + b))`` (True) or ``mean(psi psi^T) w`` (False)
+    :return: ``g_theta`` ``(m,)``, ``g_y`` and the critic's ``[w, b]`` ``(m + 2,)``
+    """
+    m = actions.shape[1]
+    var = math.exp(y)
+    diff = actions - theta
+    psi = np.concatenate([diff / var, (-0.5 * m + 0.5 * (diff**2).sum(1, keepdims=True) / var)], axis=1)  # (B, m+1)
+    design = np.concatenate([psi, np.ones((psi.shape[0], 1))], axis=1)
+    sol = np.linalg.lstsq(design, costs, rcond=None)[0]
+    q = design @ sol if bias_in_gradient else psi @ sol[:-1]
+    g = psi.T @ q / psi.shape[0]
+    return g[:m], float(g[m]), sol
+
+
 def run_sac_b(
-    m: int, seed: int, alpha: float, steps: int, sigma: float = 1.0, bias_in_gradient: bool = False
+    m: int,
+    seed: int,
+    alpha: float,
+    steps: int,
+    y0: float = 0.0,
+    alpha_y: float = 0.0,
+    bias_in_gradient: bool = False,
+    fixed_y: bool = False,
 ) -> list[tuple[int, float]]:
-    """SAC-B on the same bandit (numpy; the baseline is not a package algorithm).
+    """SAC-B on the same bandit.
 
     :param m: action dimension
     :param seed: seed of the problem (``C``) and of the run
-    :param alpha: step size of the natural step on ``(theta, y)``
-    :param steps: environment steps
-    :param sigma: initial policy std ``exp(y_0)``
+    :param alpha: step size of the mean ``theta``
+    :param steps: environment steps (a multiple of ``2m``)
+    :param y0: initial log-variance ``y`` (``exp(y0)`` is the initial variance)
+    :param alpha_y: step size of ``y`` (ignored with ``fixed_y``)
     :param bias_in_gradient: whether the critic's bias enters the gradient estimate
-    :return: ``(step, cost of theta)`` after every update
+    :param fixed_y: keep ``y = y0`` (the paper's second experiment: COPDAC-B's fixed variance)
+    :return: ``(step, cost of theta)`` at the start and after every batch (inf from a divergence on)
     """
     env = ContinuousBanditEnv(m=m, problem_seed=seed)
     rng = np.random.default_rng(10_000 + seed)
-    theta, y = np.zeros(m), np.full(m, np.log(sigma))
+    theta, y = np.zeros(m), float(y0)
     batch = 2 * m
     curve = [(0, env.cost(theta))]
     for t in range(batch, steps + 1, batch):
-        if not (np.all(np.isfinite(theta)) and np.all(np.abs(theta) < 1e6)):  # diverged: the rest is inf
-            curve.append((t, float("inf")))
-            continue
-        std = np.exp(y)
-        actions = theta + std * rng.normal(size=(batch, m))
-        costs = np.array([env.cost(a) for a in actions])
-        z = (actions - theta) / std
-        psi = np.concatenate([z / std, z**2 - 1.0], axis=1)  # grad log pi w.r.t. (theta, y), (B, 2m)
-        design = np.concatenate([psi, np.ones((batch, 1))], axis=1)
-        sol = np.linalg.lstsq(design, -costs, rcond=None)[0]  # critic of the reward = -cost
-        w, b = sol[:-1], sol[-1]
-        if bias_in_gradient:
-            fisher = psi.T @ psi / batch
-            step = np.linalg.lstsq(fisher, psi.T @ (psi @ w + b) / batch, rcond=None)[0]
-        else:
-            step = w
-        theta = theta + alpha * step[:m]
-        y = np.clip(y + alpha * step[m:], -10.0, 5.0)
+        actions = theta + math.exp(0.5 * y) * rng.normal(size=(batch, m))
+        diff = actions - env.a_star
+        costs = np.einsum("bi,ij,bj->b", diff, env.C, diff)
+        g_theta, g_y, _ = sac_b_gradient(actions, costs, theta, y, bias_in_gradient)
+        theta = theta - alpha * g_theta
+        if not fixed_y:
+            y = float(np.clip(y - alpha_y * g_y, *LOG_Y_RANGE))
+        if not (np.all(np.isfinite(theta)) and np.all(np.abs(theta) < 1e6)):
+            curve += [(s, math.inf) for s in range(t, steps + 1, batch)]
+            break
         curve.append((t, env.cost(theta)))
     return curve
+
+
+# ----- the sweep ------------------------------------------------------------------------
+#: Methods of the sweep: COPDAC-B, SAC-B's two readings, and the second experiment's SAC-B (fixed variance).
+METHODS = ("COPDAC-B", "SAC-B (bias out)", "SAC-B (bias in)", "SAC-B fixed var (bias out)", "SAC-B fixed var (bias in)")
+
+
+def sweep_configs(method: str, alphas: list[float], variances: list[float], alpha_ys: list[float]) -> list[dict[str, float]]:
+    """Every config of ``method`` on the grid (``variance``: sigma_beta^2 for COPDAC-B, SAC-B's initial or fixed exp(y)).
+
+    :param method: one of :data:`METHODS`
+    :param alphas: step sizes of the mean
+    :param variances: COPDAC-B's sigma_beta^2, SAC-B's initial variance exp(y_0), or its fixed variance
+    :param alpha_ys: SAC-B's step sizes of ``y`` (adaptive-variance methods only)
+    :return: a list of ``{"alpha", "variance"[, "alpha_y"]}``
+    """
+    if method.startswith("SAC-B (bias"):
+        return [{"alpha": a, "variance": v, "alpha_y": ay} for a in alphas for v in variances for ay in alpha_ys]
+    return [{"alpha": a, "variance": v} for a in alphas for v in variances]
+
+
+def run_config(method: str, m: int, seed: int, steps: int, config: dict[str, float]) -> list[tuple[int, float]]:
+    """One run of ``method`` with ``config`` (see :func:`sweep_configs`); the cost curve."""
+    if method == "COPDAC-B":
+        return run_copdac_b(m, seed, config["alpha"], steps, sigma=math.sqrt(config["variance"]))
+    return run_sac_b(
+        m,
+        seed,
+        config["alpha"],
+        steps,
+        y0=math.log(config["variance"]),
+        alpha_y=config.get("alpha_y", 0.0),
+        bias_in_gradient=method.endswith("(bias in)"),
+        fixed_y=method.startswith("SAC-B fixed"),
+    )
+
+
+def final_log_cost(curve: list[tuple[int, float]], fraction: float = 0.1) -> float:
+    """``log10`` of the mean cost over the last ``fraction`` of the curve's points (inf when diverged)."""
+    tail = [c for _, c in curve[-max(1, int(len(curve) * fraction)) :]]
+    mean = float(np.mean(tail))
+    return math.log10(mean) if math.isfinite(mean) and mean > 0 else math.inf
+
+
+def subsample(curve: list[tuple[int, float]], points: int = 60) -> list[tuple[int, float]]:
+    """About ``points`` points of the curve, log-spaced in the step (first and last kept), for storage."""
+    idx = np.unique(np.round(np.geomspace(1, len(curve), points)).astype(int) - 1)
+    return [curve[0], *(curve[i] for i in idx if i > 0)]

@@ -235,11 +235,29 @@ class DPG(OffPolicyAlgorithm):
         return [ReplayBufferSamples(*(t[k : k + 1] for t in data)) for k in range(n_new)]
 
     def _recent_transitions(self, n: int) -> ReplayBufferSamples:
-        """The ``n`` most recent transitions as one batch (the least-squares critic's batch)."""
-        n = min(n, self.replay_buffer.size())
-        pos, size = self.replay_buffer.pos, self.replay_buffer.buffer_size
-        indices = np.array([(pos - n + k) % size for k in range(n)])
-        return self.replay_buffer._get_samples(indices, env=self._vec_normalize_env)
+        """The ``n`` most recent transitions as one batch (the least-squares critic's batch), ``(n, ...)`` each.
+
+        With ``n_envs > 1`` the most recent ``ceil(n / n_envs)`` rows of every env (SB3's own sampler
+        picks envs at random, which would mix old transitions into the batch).
+        """
+        rb = self.replay_buffer
+        n = min(n, rb.size() * rb.n_envs)
+        if rb.n_envs == 1:
+            return rb._get_samples(np.arange(rb.pos - n, rb.pos) % rb.buffer_size, env=self._vec_normalize_env)
+        if rb.optimize_memory_usage:
+            raise ValueError("critic='lstsq' with several envs needs optimize_memory_usage=False")
+        rows = -(-n // rb.n_envs)
+        times = np.repeat(np.arange(rb.pos - rows, rb.pos) % rb.buffer_size, rb.n_envs)[-n:]
+        envs = np.tile(np.arange(rb.n_envs), rows)[-n:]
+        env = self._vec_normalize_env
+        data = (
+            rb._normalize_obs(rb.observations[times, envs], env),
+            rb.actions[times, envs],
+            rb._normalize_obs(rb.next_observations[times, envs], env),
+            (rb.dones[times, envs] * (1 - rb.timeouts[times, envs])).reshape(-1, 1),
+            rb._normalize_reward(rb.rewards[times, envs].reshape(-1, 1), env),
+        )
+        return ReplayBufferSamples(*(rb.to_torch(x) for x in data))
 
     def _to_env_actions(self, scaled: th.Tensor) -> th.Tensor:
         """Buffer actions ``(B, m)`` live in [-1, 1]; the actor acts in the env's units."""
