@@ -25,9 +25,11 @@ def test_discrete_action_space_is_rejected() -> None:
         PPO("PFPNMlpPolicy", IdentityEnv(3))
 
 
-def test_multi_dimensional_box_is_rejected() -> None:
-    with pytest.raises(ValueError, match="1-D Box"):
-        build(spaces.Box(-1.0, 1.0, (2, 2)))
+def test_multi_dimensional_box_is_flattened() -> None:
+    policy = build(spaces.Box(-1.0, 1.0, (2, 2)))  # m = 4 dimensions, as SB3's own policies flatten it
+    assert policy.action_net.action_dim == 4
+    with pytest.raises(ValueError, match="at least one entry"):
+        build(spaces.Box(-1.0, 1.0, ()))
 
 
 def test_infinite_bounds_need_an_action_range() -> None:

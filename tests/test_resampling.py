@@ -124,26 +124,23 @@ def test_live_particles_are_untouched() -> None:
             assert float(head.logits_net.bias[i * N + k]) == pytest.approx(expected_bias, abs=1e-6)
 
 
-def test_no_resampling_inside_a_gradient_phase() -> None:
-    """Due resampling waits for the first acting step after a gradient phase."""
+def test_no_resampling_inside_a_gradient_phase_or_outside_learn() -> None:
+    """A due resampling waits for the first acting step of the next collection inside ``learn()``."""
     model = PPO("PFPNMlpPolicy", "Pendulum-v1", n_steps=64, batch_size=32, policy_kwargs=dict(resample_interval=1), seed=0)
     policy = model.policy
     head = policy.action_net
     with th.no_grad():
         head.logits_net.bias[3] = -40.0  # particle 3 of the only dimension is dead
+    model.learn(64)  # one collection (the statistics see the dead particle), then one gradient phase
+    assert head.dead_mask()[0, 3] and int(head.n_resampled) == 0 and head.acted_states == 64
+    loc0 = head.loc.detach().clone()
     obs = th.as_tensor(model.env.reset(), dtype=th.float32)
     policy.set_training_mode(False)
-    policy(obs)  # acted state: statistics know the dead particle; no gradient phase yet
-    assert head.dead_mask()[0, 3] and int(head.n_resampled) == 0
-    policy.set_training_mode(True)  # gradient phase: nothing may change here
-    loc0 = head.loc.detach().clone()
-    policy.evaluate_actions(obs, th.zeros(1, 1))
-    policy(obs)
-    assert int(head.n_resampled) == 0 and th.equal(head.loc, loc0)
-    policy.set_training_mode(False)
-    policy.predict(obs.numpy())  # evaluation-time predict never resamples
-    assert int(head.n_resampled) == 0
-    policy(obs)  # first acting step of the next collection
+    policy(obs)  # a direct call outside learn(): not an acting step
+    policy.predict(obs.numpy())  # neither is predict(), stochastic or not
+    policy.predict(obs.numpy(), deterministic=True)
+    assert int(head.n_resampled) == 0 and th.equal(head.loc, loc0) and head.acted_states == 64
+    model.learn(64, reset_num_timesteps=False)  # the first acting step of this collection resamples
     assert int(head.n_resampled) == 1 and not th.equal(head.loc, loc0)
 
 

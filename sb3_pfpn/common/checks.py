@@ -18,38 +18,51 @@ def check_box_space(
     action_space: spaces.Space,
     action_range: tuple[float | Sequence[float], float | Sequence[float]] | None = None,
     owner: str = "PFPN policies",
+    flatten: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Check that the policy can act in ``action_space`` and return the range to place its actions on.
 
-    :param action_space: the environment's action space; must be a 1-D ``spaces.Box``
-    :param action_range: ``(low, high)`` (scalars or arrays of shape ``(m,)``) overriding the
-        Box bounds, required when they are infinite or degenerate
+    :param action_space: the environment's action space; a ``spaces.Box`` of any shape, whose
+        ``m = prod(shape)`` entries are the action dimensions (SB3 flattens it the same way and
+        reshapes the actions on the way out)
+    :param action_range: ``(low, high)`` (scalars, arrays of shape ``(m,)`` or of the Box's shape)
+        overriding the Box bounds, required when they are infinite or degenerate
     :param owner: who asks, for the messages (``"PFPN policies"``, ``"Discretized policies"``)
-    :return: ``low`` and ``high``, float64 arrays of shape ``(m,)``
+    :param flatten: accept multi-dimensional Boxes (``False``: 1-D only)
+    :return: ``low`` and ``high``, float64 arrays of shape ``(m,)``, in the flattened order
     """
     if not isinstance(action_space, spaces.Box):
         raise TypeError(
             f"{owner} need a continuous spaces.Box action space, got {action_space!r}. "
             "For Discrete/MultiDiscrete actions use SB3's own MlpPolicy."
         )
-    if len(action_space.shape) != 1:
+    if not flatten and len(action_space.shape) != 1:
         raise ValueError(
             f"{owner} need a 1-D Box action space, got shape {action_space.shape}. "
             "Reshape it into a 1-D Box with a gymnasium ActionWrapper first."
         )
-    m = action_space.shape[0]
+    if len(action_space.shape) == 0:
+        raise ValueError(f"{owner} need a Box with at least one entry, got shape {action_space.shape}.")
+    shape = action_space.shape
+    m = int(np.prod(shape))
     if action_range is not None:
+
+        def bound(value: float | Sequence[float]) -> np.ndarray:
+            value = np.asarray(value, dtype=np.float64)
+            if value.shape == shape:  # given in the Box's own shape
+                return value.reshape(m).copy()
+            return np.broadcast_to(value, (m,)).copy()
+
         try:
-            low = np.broadcast_to(np.asarray(action_range[0], dtype=np.float64), (m,)).copy()
-            high = np.broadcast_to(np.asarray(action_range[1], dtype=np.float64), (m,)).copy()
+            low, high = bound(action_range[0]), bound(action_range[1])
         except (TypeError, ValueError, IndexError) as err:
             raise ValueError(
-                f"action_range must be (low, high) with scalars or arrays of shape ({m},), got {action_range!r}"
+                f"action_range must be (low, high) with scalars or arrays of shape ({m},) or {shape}, got {action_range!r}"
             ) from err
         source = "action_range"
     else:
-        low = np.asarray(action_space.low, dtype=np.float64)
-        high = np.asarray(action_space.high, dtype=np.float64)
+        low = np.asarray(action_space.low, dtype=np.float64).reshape(m)
+        high = np.asarray(action_space.high, dtype=np.float64).reshape(m)
         source = "the action space bounds"
     if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
         raise ValueError(

@@ -154,7 +154,7 @@ class DiscretizedOnPolicyMixin:
                 "use_sde=True (gSDE) perturbs a Gaussian mean; a discretized policy explores by sampling its bins. "
                 "Set use_sde=False (the default) in the algorithm."
             )
-        low, high = check_box_space(action_space, action_range, owner="Discretized policies")
+        low, high = check_box_space(action_space, action_range, owner="Discretized policies", flatten=False)
         self.n_bins, self.action_range = int(n_bins), action_range
         self._bin_low, self._bin_high = low, high
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)  # type: ignore[call-arg]

@@ -30,7 +30,7 @@ from sb3_pfpn.common.checks import check_box_space
 from sb3_pfpn.common.distributions import PFPNDistribution
 from sb3_pfpn.common.mixture import ParticleMixture
 from sb3_pfpn.common.options import GAUSSIAN_ONLY_KWARGS, ParticleOptions, split_policy_kwargs
-from sb3_pfpn.common.particle_head import ParticleHead, squashed_particles
+from sb3_pfpn.common.particle_head import ParticleHead, called_from_collection, squashed_particles
 
 __all__ = ["PFPNDeterministicActorMixin", "PFPNOffPolicyMixin", "PFPNSquashedActorMixin"]
 
@@ -204,13 +204,14 @@ class PFPNOffPolicyMixin:
         return data
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
-        """SB3's ``_predict``; a stochastic call in evaluation mode is an acting step.
+        """SB3's ``_predict``; called by an algorithm's ``collect_rollouts`` it is an acting step.
 
         Acting steps feed the weight statistics; the first one after a gradient phase runs a
         due resampling first (and mirrors it into ``actor_target`` when there is one).
-        Deterministic calls (evaluation) change nothing.
+        Every other call (``predict()`` or ``evaluate_policy`` outside ``learn()``, deterministic
+        or not) changes nothing.
         """
-        if deterministic or self.training:  # type: ignore[attr-defined]
+        if self.training or not called_from_collection(self):  # type: ignore[attr-defined]
             return super()._predict(observation, deterministic)  # type: ignore[misc]
         plan = self.actor.head.maybe_resample(self.actor.optimizer)
         if plan is not None:

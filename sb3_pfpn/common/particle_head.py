@@ -15,6 +15,7 @@ Owns, for ``m`` action dimensions and ``n`` particles per dimension:
 from __future__ import annotations
 
 import contextlib
+import sys
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -25,7 +26,15 @@ from torch import nn
 
 from sb3_pfpn.common.mixture import ParticleMixture
 
-__all__ = ["RESAMPLE_TARGETS", "ParticleHead", "ResamplePlan", "even_particles", "init_logits_layer", "squashed_particles"]
+__all__ = [
+    "RESAMPLE_TARGETS",
+    "ParticleHead",
+    "ResamplePlan",
+    "called_from_collection",
+    "even_particles",
+    "init_logits_layer",
+    "squashed_particles",
+]
 
 #: Clip of the copied log-std during resampling (reference values).
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
@@ -501,6 +510,28 @@ class ParticleHead(nn.Module):
             for value in state.values():
                 if isinstance(value, th.Tensor) and value.shape == param.shape:
                     value[dst] = value[src]  # the right side is a copy: every source is read first
+
+
+def called_from_collection(policy: nn.Module, depth: int = 8) -> bool:
+    """Whether the caller chain holds an SB3 algorithm's ``collect_rollouts`` acting with ``policy``.
+
+    Acting steps inside ``learn()`` and a ``predict()`` or ``evaluate_policy`` call outside it go
+    through the same policy methods; only the caller tells them apart. The check walks at most
+    ``depth`` frames up and reads one frame's ``self`` (a few microseconds per acting step).
+
+    :param policy: the policy (or actor) asking
+    :param depth: frames to look up
+    :return: True inside ``collect_rollouts`` of an algorithm whose ``policy`` (or ``actor``) is ``policy``
+    """
+    frame = sys._getframe(2)
+    for _ in range(depth):
+        if frame is None:
+            return False
+        if frame.f_code.co_name == "collect_rollouts":
+            algo = frame.f_locals.get("self")
+            return getattr(algo, "policy", None) is policy or getattr(algo, "actor", None) is policy
+        frame = frame.f_back
+    return False
 
 
 def init_logits_layer(layer: nn.Linear, gain: float) -> None:

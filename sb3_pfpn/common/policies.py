@@ -23,7 +23,7 @@ from torch import nn
 from sb3_pfpn.common.checks import check_box_space
 from sb3_pfpn.common.distributions import PFPNDistribution
 from sb3_pfpn.common.options import GAUSSIAN_ONLY_KWARGS, ParticleOptions, split_policy_kwargs
-from sb3_pfpn.common.particle_head import ParticleHead, even_particles
+from sb3_pfpn.common.particle_head import ParticleHead, called_from_collection, even_particles
 
 __all__ = [
     "PFPNActorCriticCnnPolicy",
@@ -132,12 +132,13 @@ class PFPNOnPolicyMixin:
         return dist
 
     def forward(self, *args: Any, **kwargs: Any) -> Any:
-        """SB3's forward; in evaluation mode (collection) it also feeds the weight statistics.
+        """SB3's forward; called by an algorithm's ``collect_rollouts`` it also feeds the weight statistics.
 
         At the first acting step after a gradient phase a due resampling runs first, so a
-        rollout is always collected and scored by one and the same mixture.
+        rollout is always collected and scored by one and the same mixture. Calls from
+        anywhere else (a user's ``policy(obs)``, ``predict()``, ``evaluate_policy``) change nothing.
         """
-        if self.training:  # type: ignore[attr-defined]
+        if self.training or not called_from_collection(self):  # type: ignore[attr-defined]
             return super().forward(*args, **kwargs)  # type: ignore[misc]
         self.action_net.maybe_resample(self.optimizer)  # type: ignore[attr-defined]
         with self.action_net.tracking():

@@ -1,0 +1,69 @@
+"""Run a PFPN ablation grid: the benchmark's jobs with extra policy kwargs, records in the runner's format.
+
+The jobs are the benchmark runner's (``sb3_pfpn.benchmark``: same settings, same records, same
+report); ``--policy-kwargs`` adds knobs such as ``{"logits_gain": 1.0}`` to every job, which then
+get their own label (``pfpn10[logits_gain=1.0]``) and key. Finished jobs are skipped.
+
+Example (the logits-gain A/B of the quick tier)::
+
+    python scripts/run_ablation.py --envs HalfCheetahBulletEnv-v0 --seeds 0 1 2 \\
+        --policy-kwargs '{"logits_gain": 1.0}' --results benchmarks/results/ablation_logits_gain.jsonl
+    python -m sb3_pfpn.benchmark report --results benchmarks/results/ablation_logits_gain.jsonl
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+
+from sb3_pfpn.benchmark.grid import Job, expand_grid
+from sb3_pfpn.benchmark.run import append_record, check_env_id, load_records, run_job
+
+
+def _run(job: Job) -> dict:
+    return run_job(job)
+
+
+def main() -> None:
+    """Parse the flags, run the missing jobs in worker processes, append each record as it arrives."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algo", default="ppo")
+    parser.add_argument("--policies", nargs="+", default=["pfpn"])
+    parser.add_argument("--envs", nargs="+", required=True)
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--timesteps", type=int, default=300_000)
+    parser.add_argument("--eval-freq", type=int, default=20_000)
+    parser.add_argument("--eval-episodes", type=int, default=5)
+    parser.add_argument("--n-particles", type=int, default=10)
+    parser.add_argument("--policy-kwargs", type=json.loads, default={}, help="JSON dict added to every job's policy kwargs")
+    parser.add_argument("--results", required=True)
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    for env_id in args.envs:
+        check_env_id(env_id)
+    jobs = expand_grid(
+        [args.algo],
+        args.policies,
+        args.envs,
+        args.seeds,
+        args.timesteps,
+        eval_freq=args.eval_freq,
+        eval_episodes=args.eval_episodes,
+        n_particles=args.n_particles,
+        policy_kwargs=args.policy_kwargs,
+    )
+    done = {r.get("key") for r in load_records(args.results)}
+    todo = [j for j in jobs if j.key not in done]
+    print(f"{len(todo)} of {len(jobs)} jobs to run", flush=True)
+    with mp.get_context("spawn").Pool(args.workers, maxtasksperchild=1) as pool:
+        for record in pool.imap_unordered(_run, todo):
+            append_record(args.results, record)
+            print(
+                f"{record['key']}: final {record['final_return']:.1f} AUC {record['auc']:.1f} ({record['wall_s']:.0f} s)",
+                flush=True,
+            )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,93 @@
+"""The weight statistics count only states acted on while collecting inside ``learn()`` (spec/PFPN.md §3):
+``predict()`` and ``evaluate_policy`` outside it never change them, stochastic or not; and the
+statistics are those of per-step updates although they are folded once per rollout."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import PPO, SAC, TD3
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.evaluation import evaluate_policy
+
+import sb3_pfpn  # noqa: F401  (aliases)
+from sb3_pfpn.common.mixture import ParticleMixture
+from sb3_pfpn.common.particle_head import ParticleHead
+
+
+def head_of(model: BaseAlgorithm) -> ParticleHead:
+    policy = model.policy
+    return policy.action_net if hasattr(policy, "action_net") else policy.actor.head  # type: ignore[return-value]
+
+
+def snapshot(head: ParticleHead) -> tuple[int, th.Tensor, th.Tensor, float]:
+    return head.acted_states, head.weight_max.clone(), head.weight_sum.clone(), float(head.n_acted)
+
+
+@pytest.mark.parametrize("algo", [PPO, SAC, TD3])
+def test_predict_and_evaluate_policy_leave_the_statistics_alone(algo: type[BaseAlgorithm]) -> None:
+    kwargs = dict(n_steps=64, batch_size=32) if algo is PPO else dict(learning_starts=100, buffer_size=1000, batch_size=32)
+    model = algo("PFPNMlpPolicy", "Pendulum-v1", seed=0, policy_kwargs=dict(resample_interval=10**6, net_arch=[16]), **kwargs)
+    model.learn(150 if algo is not PPO else 128)
+    head = head_of(model)
+    acted, weight_max, weight_sum, n_acted = snapshot(head)
+    assert head.resample_pending.item() == 1.0  # learn() ended with a gradient phase
+    # SAC/TD3 act with the policy only after learning_starts (100): 50 acted states; PPO: 128
+    assert acted == (128 if algo is PPO else 50) == n_acted
+    obs = model.env.reset()
+    for deterministic in (False, True):
+        model.predict(obs, deterministic=deterministic)
+        evaluate_policy(model, model.env, n_eval_episodes=1, deterministic=deterministic)
+    after = snapshot(head)
+    assert after[0] == acted and after[3] == n_acted
+    assert th.equal(after[1], weight_max) and th.equal(after[2], weight_sum)
+    assert head.resample_pending.item() == 1.0  # the armed resampling check was not used up
+    model.learn(64, reset_num_timesteps=False)
+    assert head.acted_states > 0  # learning again counts (the statistics reset if it resampled)
+
+
+class PerStepStatistics(BaseCallback):
+    """Recompute the statistics with per-step updates from the rollout buffer's observations."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.expected: tuple[th.Tensor, th.Tensor] | None = None
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        buf = self.model.rollout_buffer
+        head = self.model.policy.action_net
+        obs = th.as_tensor(buf.observations.swapaxes(0, 1).reshape(-1, *buf.obs_shape))
+        with th.no_grad():
+            latent = self.model.policy.mlp_extractor.forward_actor(self.model.policy.extract_features(obs))
+            w = ParticleMixture(head(latent), head.loc, head.std).weights
+        w_max, w_sum = th.zeros_like(w[0]), th.zeros_like(w[0])
+        for step in w:  # the per-step rule
+            w_max, w_sum = th.maximum(w_max, step), w_sum + step
+        self.expected = (w_max, w_sum)
+
+
+def test_batched_fold_equals_per_step_statistics() -> None:
+    model = PPO("PFPNMlpPolicy", "Pendulum-v1", n_steps=128, batch_size=64, seed=0, policy_kwargs=dict(resample=False))
+    callback = PerStepStatistics()
+    model.learn(128, callback=callback)
+    assert callback.expected is not None
+    head = model.policy.action_net
+    np.testing.assert_allclose(head.weight_max.numpy(), callback.expected[0].numpy(), rtol=1e-6)
+    np.testing.assert_allclose(head.weight_sum.numpy(), callback.expected[1].numpy(), rtol=1e-5)
+    assert head.acted_states == 128 == int(head.n_acted)
+
+
+def test_every_state_dict_entry_is_floating() -> None:
+    for algo in (PPO, SAC, TD3):
+        model = algo("PFPNMlpPolicy", "Pendulum-v1", seed=0)
+        for name, tensor in model.policy.state_dict().items():
+            assert tensor.is_floating_point(), name
+        # generic tooling: randomise every parameter through SB3's get/set_parameters
+        params = model.get_parameters()
+        params["policy"] = {k: th.rand_like(v) for k, v in params["policy"].items()}
+        model.set_parameters(params)
