@@ -10,7 +10,7 @@ TIMESTEPS  ?= 100000
 SEED       ?= 0
 OUT        ?= runs
 
-.PHONY: train test test-slow lint docs bench install clean
+.PHONY: train test test-slow test-cluster lint docs bench install clean
 
 $(STAMP): setup.cfg pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -30,6 +30,11 @@ test: $(STAMP)
 
 test-slow: $(STAMP)
 	$(PY) -m pytest -m slow -q
+
+# The Ray engine's tests on a real local cluster (the [cluster] extra).
+test-cluster: $(STAMP)
+	$(PY) -m pip install -e ".[cluster]"
+	$(PY) -m pytest -m cluster -q -p no:xdist
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check sb3_pfpn tests scripts

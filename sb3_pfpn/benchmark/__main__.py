@@ -11,53 +11,97 @@ Examples::
         --seeds 0 1 2 3 4 --timesteps 1000000 --results shared/full.jsonl
     # only the aggregation
     python -m sb3_pfpn.benchmark report --results benchmarks/results/quick_tier.jsonl
+    # the full tier from its grid file, on the Ray cluster this machine belongs to (ray start)
+    python -m sb3_pfpn.benchmark run --grid benchmarks/grids/full.yml --engine ray --address auto
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 from pathlib import Path
+from typing import Any
 
-from sb3_pfpn.benchmark.grid import ALGO_SETTINGS, POLICY_FAMILIES, Job, expand_grid
+from sb3_pfpn.benchmark.grid import ALGO_SETTINGS, POLICY_FAMILIES, Job
+
+#: The grid options' defaults (a ``--grid`` file replaces them; an option given as well overrides the file).
+GRID_DEFAULTS: dict[str, Any] = {
+    "algos": ["ppo"],
+    "policies": ["gaussian", "discrete", "pfpn"],
+    "seeds": [0, 1, 2],
+    "timesteps": 300_000,
+    "eval_freq": 20_000,
+    "eval_episodes": 10,
+    "n_particles": 10,
+    "n_bins": 11,
+}
 
 
-def _add_job_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--timesteps", type=int, default=300_000, help="training env steps per job")
-    parser.add_argument("--eval-freq", type=int, default=20_000, help="env steps between evaluations")
-    parser.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation")
-    parser.add_argument("--n-particles", type=int, default=10, help="PFPN particles per action dimension")
-    parser.add_argument("--n-bins", type=int, default=11, help="DISCRETE bins per action dimension")
-    parser.add_argument("--results", required=True, help="JSONL results file (appended to)")
+def _add_job_options(parser: argparse.ArgumentParser, grid: bool = False) -> None:
+    """The options of one job; with ``grid``, defaults are None (filled from the grid file or :data:`GRID_DEFAULTS`)."""
+
+    def default(name: str) -> Any:
+        return None if grid else GRID_DEFAULTS[name]
+
+    parser.add_argument(
+        "--timesteps", type=int, default=default("timesteps"), help="training env steps per job (default 300000)"
+    )
+    parser.add_argument(
+        "--eval-freq", type=int, default=default("eval_freq"), help="env steps between evaluations (default 20000)"
+    )
+    parser.add_argument(
+        "--eval-episodes", type=int, default=default("eval_episodes"), help="episodes per evaluation (default 10)"
+    )
+    parser.add_argument(
+        "--n-particles", type=int, default=default("n_particles"), help="PFPN particles per action dimension (default 10)"
+    )
+    parser.add_argument(
+        "--n-bins", type=int, default=default("n_bins"), help="DISCRETE bins per action dimension (default 11)"
+    )
+    parser.add_argument("--results", required=not grid, default=None, help="JSONL results file (appended to)")
     parser.add_argument("--save-dir", default=None, help="save every final model (and VecNormalize) under this folder")
     parser.add_argument("--tensorboard", default=None, help="TensorBoard log folder")
 
 
 def _add_grid_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--algos", nargs="+", default=["ppo"], choices=sorted(ALGO_SETTINGS), help="algorithms")
     parser.add_argument(
-        "--policies",
-        nargs="+",
-        default=["gaussian", "discrete", "pfpn"],
-        choices=sorted(POLICY_FAMILIES),
-        help="policy families",
+        "--grid", default=None, help="grid YAML file (benchmarks/grids/*.yml); options given as well override it"
     )
-    parser.add_argument("--envs", nargs="+", required=True, help="gymnasium env ids")
-    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="training seeds")
-    _add_job_options(parser)
+    parser.add_argument("--algos", nargs="+", default=None, choices=sorted(ALGO_SETTINGS), help="algorithms (default ppo)")
+    parser.add_argument(
+        "--policies", nargs="+", default=None, choices=sorted(POLICY_FAMILIES), help="policy families (default all three)"
+    )
+    parser.add_argument("--envs", nargs="+", default=None, help="gymnasium env ids (required without --grid)")
+    parser.add_argument("--seeds", nargs="+", type=int, default=None, help="training seeds (default 0 1 2)")
+    _add_job_options(parser, grid=True)
 
 
 def _grid(args: argparse.Namespace) -> list[Job]:
-    """The grid's jobs; every env id is checked first, so a typo fails before any job starts."""
-    from sb3_pfpn.benchmark.run import check_env_id
+    """The grid's jobs, from ``--grid`` and the options; everything is checked before any job starts.
 
-    for env_id in args.envs:
-        try:
-            check_env_id(env_id)
-        except ValueError as error:
-            raise SystemExit(f"python -m sb3_pfpn.benchmark: error: {error}") from None
-    return expand_grid(args.algos, args.policies, args.envs, args.seeds, args.timesteps, **_job_fields(args))
+    Fills ``args.results`` from the grid file when it was not given.
+    """
+    from sb3_pfpn.benchmark.gridfile import GridError, check_grid, load_grid
+
+    fields = ("algos", "policies", "envs", "seeds", "timesteps", "eval_freq", "eval_episodes", "n_particles", "n_bins")
+    try:
+        data: dict[str, Any] = dict(GRID_DEFAULTS)
+        if args.grid:
+            spec = load_grid(args.grid)
+            data.update({k: getattr(spec, k) for k in fields})
+            args.results = args.results or spec.results
+        elif args.envs is None:
+            raise GridError("give --envs (or a --grid file)")
+        if args.results is None:
+            raise GridError(f"{args.grid} names no results file; pass --results")
+        data.update({k: getattr(args, k) for k in fields if getattr(args, k) is not None})
+        if isinstance(data["timesteps"], dict):  # --algos picks from the file's budgets
+            data["timesteps"] = {a: steps for a, steps in data["timesteps"].items() if a in data["algos"]}
+        return check_grid(data, args.grid or "the command line").jobs()
+    except GridError as error:
+        raise SystemExit(f"python -m sb3_pfpn.benchmark: error: {error}") from None
 
 
 def _job_fields(args: argparse.Namespace) -> dict[str, int]:
@@ -89,7 +133,20 @@ def main(argv: list[str] | None = None) -> None:
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run every job of the grid not yet in the results file, then report")
     _add_grid_options(run)
-    run.add_argument("--workers", type=int, default=2, help="parallel job processes")
+    run.add_argument(
+        "--workers", type=int, default=None, help="jobs at a time (default: 2 locally, the cluster's capacity on Ray)"
+    )
+    run.add_argument("--engine", choices=["local", "ray"], default="local", help="local processes (default) or Ray tasks")
+    run.add_argument(
+        "--address",
+        default=None,
+        help="Ray: empty starts a local instance; 'auto' joins the cluster of `ray start`; ray://host:10001 (Ray Client)",
+    )
+    run.add_argument("--cpus-per-job", type=float, default=1, help="CPUs per job (Ray's num_cpus; torch threads)")
+    run.add_argument("--gpus-per-job", type=float, default=0, help="GPUs per job (Ray's num_gpus; > 0 trains on cuda)")
+    run.add_argument("--retries", type=int, default=0, help="further attempts of a job that failed")
+    run.add_argument("--runtime-env", default=None, help='Ray runtime_env as JSON, e.g. \'{"pip": ["sb3-pfpn[bench]"]}\'')
+    run.add_argument("--no-progress", action="store_true", help="no progress bar (one line per job is still printed)")
     run.add_argument("--out-dir", default=None, help="folder for the table and PNGs (default: next to --results)")
     jobs = sub.add_parser("jobs", help="print one command line per job of the grid not yet in the results file")
     _add_grid_options(jobs)
@@ -98,6 +155,8 @@ def main(argv: list[str] | None = None) -> None:
     job.add_argument("--policy", required=True, choices=sorted(POLICY_FAMILIES), help="policy family")
     job.add_argument("--env", required=True, help="gymnasium env id")
     job.add_argument("--seed", type=int, default=0, help="training seed")
+    job.add_argument("--threads", type=int, default=1, help="torch threads")
+    job.add_argument("--device", default="cpu", help="torch device")
     _add_job_options(job)
     report = sub.add_parser("report", help="rebuild the rliable table and the PNG curves from a results file")
     report.add_argument("--results", required=True, help="JSONL results file")
@@ -110,8 +169,9 @@ def main(argv: list[str] | None = None) -> None:
     if args.command == "report":
         _report(args.results, args.out_dir, None)
     elif args.command == "jobs":
+        grid = _grid(args)
         done = {r.get("key") for r in load_records(args.results)}
-        for j in _grid(args):
+        for j in grid:
             if j.key not in done:
                 print(j.shell(args.results, save_dir=args.save_dir, tensorboard=args.tensorboard))
     elif args.command == "job":
@@ -119,14 +179,41 @@ def main(argv: list[str] | None = None) -> None:
         if j.key in {r.get("key") for r in load_records(args.results)}:
             print(f"{j.key} is already in {args.results}; skipped")
             return
-        record = run_job(j, save_dir=args.save_dir, tensorboard_log=args.tensorboard)
+        record = run_job(j, save_dir=args.save_dir, tensorboard_log=args.tensorboard, threads=args.threads, device=args.device)
         append_record(args.results, record)
         print(f"{j.key}: final {record['final_return']:.1f}, AUC {record['auc']:.1f}, {record['wall_s']:.0f} s")
     else:
-        failed = run_jobs(_grid(args), args.results, args.workers, save_dir=args.save_dir, tensorboard_log=args.tensorboard)
+        if args.engine == "ray":
+            from sb3_pfpn.benchmark.engines import import_ray
+
+            try:
+                import_ray()
+            except ImportError as error:
+                raise SystemExit(f"python -m sb3_pfpn.benchmark: error: {error}") from None
+        try:
+            runtime_env = json.loads(args.runtime_env) if args.runtime_env else None
+        except json.JSONDecodeError as error:
+            raise SystemExit(f"python -m sb3_pfpn.benchmark: error: --runtime-env is not valid JSON: {error}") from None
+        grid = _grid(args)
+        failed = run_jobs(
+            grid,
+            args.results,
+            args.workers,
+            save_dir=args.save_dir,
+            tensorboard_log=args.tensorboard,
+            engine=args.engine,
+            address=args.address,
+            cpus_per_job=args.cpus_per_job,
+            gpus_per_job=args.gpus_per_job,
+            retries=args.retries,
+            runtime_env=runtime_env,
+            progress=False if args.no_progress else None,
+        )
         _report(args.results, args.out_dir, command)
         if failed:
-            raise SystemExit(f"{len(failed)} job(s) failed: {', '.join(failed)}")
+            from sb3_pfpn.benchmark.engines import failures_path
+
+            raise SystemExit(f"{len(failed)} job(s) failed: {', '.join(failed)} (errors: {failures_path(args.results)})")
 
 
 if __name__ == "__main__":

@@ -1,9 +1,10 @@
-"""Running benchmark jobs: one in this process, or many as parallel subprocesses.
+"""Running benchmark jobs: one in this process (:func:`run_job`), or a grid (:func:`run_jobs`).
 
-Each finished job appends one JSON line to the results file (under an exclusive file lock, so
-parallel workers, and machines sharing a file system, can append to the same file). A job whose
+A finished job is one JSON line of the results file, appended under an exclusive file lock (so
+parallel writers, and machines sharing a file system, can append to the same file). A job whose
 :attr:`~sb3_pfpn.benchmark.grid.Job.key` is already in the file is skipped, so runs from
-different sittings add up.
+different sittings add up. :mod:`~sb3_pfpn.benchmark.engines` runs a grid on local processes or
+on a Ray cluster.
 """
 
 from __future__ import annotations
@@ -14,10 +15,8 @@ import json
 import os
 import platform
 import shlex
-import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +34,16 @@ from torch import nn
 
 from sb3_pfpn.benchmark.grid import Job
 
-__all__ = ["PeriodicEval", "auc", "check_env_id", "load_records", "machine_info", "run_job", "run_jobs"]
+__all__ = [
+    "PeriodicEval",
+    "append_record",
+    "auc",
+    "check_env_id",
+    "load_records",
+    "machine_info",
+    "run_job",
+    "run_jobs",
+]
 
 ALGO_CLASSES: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "a2c": A2C, "sac": SAC}
 _ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh}
@@ -165,11 +173,12 @@ def append_record(path: str | Path, record: dict[str, Any]) -> None:
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
-def build_model(job: Job, tensorboard_log: str | None = None) -> tuple[BaseAlgorithm, VecEnv]:
+def build_model(job: Job, tensorboard_log: str | None = None, device: str = "cpu") -> tuple[BaseAlgorithm, VecEnv]:
     """The job's model on its training env, and its evaluation env.
 
     :param job: the job
     :param tensorboard_log: TensorBoard folder, or None
+    :param device: torch device of the model (``cpu``, ``cuda``, ``auto``)
     :return: ``(model, eval_env)``
     """
     check_env_id(job.env_id)
@@ -186,7 +195,7 @@ def build_model(job: Job, tensorboard_log: str | None = None) -> tuple[BaseAlgor
         env,
         policy_kwargs=policy_kwargs,
         seed=job.seed,
-        device="cpu",
+        device=device,
         verbose=0,
         tensorboard_log=tensorboard_log,
         **settings["hyperparams"],
@@ -194,18 +203,26 @@ def build_model(job: Job, tensorboard_log: str | None = None) -> tuple[BaseAlgor
     return model, eval_env
 
 
-def run_job(job: Job, save_dir: str | None = None, tensorboard_log: str | None = None) -> dict[str, Any]:
-    """Train one job with periodic evaluation and return its record (one torch thread).
+def run_job(
+    job: Job,
+    save_dir: str | None = None,
+    tensorboard_log: str | None = None,
+    threads: int = 1,
+    device: str = "cpu",
+) -> dict[str, Any]:
+    """Train one job with periodic evaluation and return its record.
 
     :param job: the job
     :param save_dir: if given, the final model (and ``VecNormalize`` statistics) are saved under it
     :param tensorboard_log: if given, TensorBoard logs (with the PFPN scalars) go under it
+    :param threads: ``torch.set_num_threads`` for the job (the CPUs it was given)
+    :param device: torch device of the model
     :return: the record: the job, its settings, the eval curve, final return, AUC, wall time, machine
     """
     from sb3_pfpn.common.callbacks import PFPNLoggerCallback
 
-    th.set_num_threads(1)
-    model, eval_env = build_model(job, tensorboard_log)
+    th.set_num_threads(threads)
+    model, eval_env = build_model(job, tensorboard_log, device)
     evaluation = PeriodicEval(eval_env, job.eval_freq, job.eval_episodes)
     callbacks: list[BaseCallback] = [evaluation]
     if job.family == "pfpn":
@@ -213,13 +230,15 @@ def run_job(job: Job, save_dir: str | None = None, tensorboard_log: str | None =
     start = time.perf_counter()
     model.learn(job.timesteps, callback=CallbackList(callbacks), tb_log_name=job.key.replace("/", "_"))
     wall_s = time.perf_counter() - start
+    env = model.get_env()
+    assert env is not None  # the model was built on its training env
     if save_dir is not None:
         target = Path(save_dir) / job.key.replace("/", "_")
         target.mkdir(parents=True, exist_ok=True)
         model.save(target / "model.zip")
-        if isinstance(model.get_env(), VecNormalize):
-            model.get_env().save(str(target / "vecnormalize.pkl"))
-    model.get_env().close()
+        if isinstance(env, VecNormalize):
+            env.save(str(target / "vecnormalize.pkl"))
+    env.close()
     eval_env.close()
     return {
         "key": job.key,
@@ -238,45 +257,27 @@ def run_job(job: Job, save_dir: str | None = None, tensorboard_log: str | None =
 def run_jobs(
     jobs: list[Job],
     results: str | Path,
-    workers: int = 2,
+    workers: int | None = 2,
     save_dir: str | None = None,
     tensorboard_log: str | None = None,
     log_dir: str | Path | None = None,
+    **engine_options: Any,
 ) -> list[str]:
-    """Run the jobs not yet in ``results``, ``workers`` subprocesses at a time (each its own command line).
+    """Run the jobs not yet in ``results`` on an engine and return the keys of those that failed.
 
     :param jobs: the grid
-    :param results: the JSONL results file (appended to by the jobs themselves)
-    :param workers: parallel processes
+    :param results: the JSONL results file
+    :param workers: jobs at a time (``None`` with the Ray engine: as many as the cluster's CPUs hold)
     :param save_dir: passed to every job
     :param tensorboard_log: passed to every job
-    :param log_dir: each job's stdout/stderr goes to ``<log_dir>/<key>.log`` (default: next to ``results``)
-    :return: the keys of the jobs that failed (their logs say why)
+    :param log_dir: the local engine's job logs, ``<log_dir>/<key>.log`` (default: next to ``results``)
+    :param engine_options: ``engine`` (``"local"`` or ``"ray"``), ``address``, ``cpus_per_job``,
+        ``gpus_per_job``, ``retries``, ``runtime_env``, ``progress``: see
+        :func:`sb3_pfpn.benchmark.engines.run_grid`
+    :return: the keys of the jobs that failed every attempt (the failures file says why)
     """
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    done = {r.get("key") for r in load_records(results)}
-    todo = [job for job in jobs if job.key not in done]
-    print(f"{len(todo)} jobs to run, {len(jobs) - len(todo)} already in {results}", flush=True)
-    log_dir = Path(log_dir) if log_dir is not None else Path(results).parent / "logs"
-    log_dir.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    start = time.perf_counter()
+    from sb3_pfpn.benchmark.engines import run_grid
 
-    def launch(job: Job) -> int:
-        with (log_dir / (job.key.replace("/", "_") + ".log")).open("w", encoding="utf-8") as log:
-            command = job.command(str(results), save_dir=save_dir, tensorboard=tensorboard_log)
-            return subprocess.run(command, stdout=log, stderr=subprocess.STDOUT, env=env, check=False).returncode
-
-    failed = []
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(launch, job): job for job in todo}
-        for finished, future in enumerate(as_completed(futures), start=1):
-            job, code = futures[future], future.result()
-            elapsed = time.perf_counter() - start
-            status = "ok" if code == 0 else f"FAILED (exit {code}, see {log_dir})"
-            eta = elapsed / finished * (len(todo) - finished)
-            print(f"[{finished}/{len(todo)}] {job.key}: {status}; {elapsed / 60:.1f} min, ETA {eta / 60:.1f} min", flush=True)
-            if code != 0:
-                failed.append(job.key)
-    return failed
+    return run_grid(
+        jobs, results, workers=workers, save_dir=save_dir, tensorboard_log=tensorboard_log, log_dir=log_dir, **engine_options
+    )

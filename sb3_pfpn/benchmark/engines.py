@@ -1,0 +1,403 @@
+"""Engines that run a grid of benchmark jobs: local processes, or tasks on a Ray cluster.
+
+Both engines are driven by one loop on the driver (the process that runs ``python -m
+sb3_pfpn.benchmark run``):
+
+- jobs whose key is already in the results file are skipped, and a key listed twice runs once;
+- at most ``workers`` jobs are in flight (the Ray engine's default: as many as the cluster's
+  CPUs, and GPUs if asked for, hold at ``cpus_per_job``/``gpus_per_job`` each);
+- a job that raises is recorded in the failures file ``<results stem>.failures.jsonl`` with its
+  error and traceback, and tried again up to ``retries`` times; its key goes to the list of
+  failed jobs only when every attempt failed;
+- a progress bar (tqdm) shows jobs done, running and failed, with an ETA.
+
+``local`` runs each job as its own process on this machine (``python -m sb3_pfpn.benchmark job``),
+which appends its record to the results file under a file lock, as before. ``ray`` runs each job
+as a Ray task (:func:`ray.remote` with ``num_cpus``/``num_gpus``) that *returns* its record; only
+the driver appends, so the machines need no shared file system. A task whose worker process or
+node dies is rescheduled by Ray itself (``max_retries``, :data:`SYSTEM_RETRIES` times, Ray's
+convention for system failures); the driver appends a key once, however often a result for it
+arrives.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import datetime as dt
+import math
+import os
+import shlex
+import socket
+import sys
+import time
+import traceback
+from collections import deque
+from collections.abc import Callable, Hashable, Iterable
+from pathlib import Path
+from typing import Any
+
+from sb3_pfpn.benchmark.grid import Job
+from sb3_pfpn.benchmark.run import append_record, load_records, run_job
+
+__all__ = [
+    "ENGINES",
+    "RAY_INSTALL",
+    "SYSTEM_RETRIES",
+    "attempt_job",
+    "failures_path",
+    "import_ray",
+    "run_grid",
+]
+
+#: The engines of :func:`run_grid`.
+ENGINES = ("local", "ray")
+#: Ray's ``max_retries`` of a job task: reruns after its worker process or node died (Ray's default is 3).
+SYSTEM_RETRIES = 3
+#: What to install for ``--engine ray``.
+RAY_INSTALL = "pip install 'sb3-pfpn[cluster]'  (or: pip install 'ray[client]')"
+
+Outcome = dict[str, Any]
+
+
+def import_ray() -> Any:
+    """Import Ray, or fail at once with the install command.
+
+    :return: the ``ray`` module
+    :raises ImportError: when Ray is not installed
+    """
+    try:
+        import ray
+    except ImportError as error:
+        raise ImportError(f"--engine ray needs Ray, which is not installed: {RAY_INSTALL}") from error
+    return ray
+
+
+def failures_path(results: str | Path) -> Path:
+    """The failures file next to a results file: ``quick.jsonl`` -> ``quick.failures.jsonl``."""
+    results = Path(results)
+    return results.with_name(results.stem + ".failures.jsonl")
+
+
+def attempt_job(
+    job: Job, save_dir: str | None, tensorboard_log: str | None, threads: int, device: str, command: str
+) -> Outcome:
+    """Run one job and return its outcome instead of raising (the body of a Ray task).
+
+    :param job: the job
+    :param save_dir: passed to :func:`~sb3_pfpn.benchmark.run.run_job` (a folder on the worker's machine)
+    :param tensorboard_log: passed to :func:`~sb3_pfpn.benchmark.run.run_job`
+    :param threads: torch threads (the CPUs the task was given)
+    :param device: torch device (``cuda`` when the task was given a GPU)
+    :param command: the command line that runs this job alone, stored as the record's ``machine.command``
+    :return: ``{"ok": True, "record": ...}`` or ``{"ok": False, "error": ..., "traceback": ...}``,
+        with ``host`` and ``wall_s``
+    """
+    start = time.perf_counter()
+    host = socket.gethostname()
+    try:
+        record = run_job(job, save_dir=save_dir, tensorboard_log=tensorboard_log, threads=threads, device=device)
+    except Exception as error:
+        tb = traceback.format_exc()
+        return {
+            "ok": False,
+            "error": f"{type(error).__name__}: {error}",
+            "traceback": tb,
+            "host": host,
+            "wall_s": time.perf_counter() - start,
+        }
+    record["machine"]["command"] = command
+    return {"ok": True, "record": record, "host": host, "wall_s": time.perf_counter() - start}
+
+
+class _Progress:
+    """The tqdm bar (done / running / failed, ETA) and one printed line per finished attempt."""
+
+    def __init__(self, total: int, enabled: bool | None) -> None:
+        from tqdm import tqdm  # type: ignore[import-untyped]
+
+        self.total, self.done, self.running, self.failed, self.left_queue = total, 0, 0, 0, 0
+        self.start = time.perf_counter()
+        self.bar = tqdm(total=total, unit="job", disable=None if enabled is None else not enabled, dynamic_ncols=True)
+        self._refresh()
+
+    def _refresh(self) -> None:
+        self.bar.set_postfix(done=self.done, running=self.running, failed=self.failed, refresh=True)
+
+    def started(self) -> None:
+        self.running += 1
+        self._refresh()
+
+    def finished(self, key: str, status: str, final: bool) -> None:
+        """One attempt ended; ``final`` when the job leaves the queue (done, or failed for good)."""
+        self.running -= 1
+        if final:
+            self.left_queue += 1
+            self.bar.update(1)
+        self._refresh()
+        finished = self.left_queue
+        elapsed = time.perf_counter() - self.start
+        eta = elapsed / finished * (self.total - finished) if finished else math.nan
+        line = f"[{finished}/{self.total}] {key}: {status}; {elapsed / 60:.1f} min, ETA {eta / 60:.1f} min"
+        self.bar.write(line, file=sys.stdout)
+        sys.stdout.flush()
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+class _Driver:
+    """What the driver knows: finished keys, attempts, failures; it alone writes the files."""
+
+    def __init__(self, results: Path, done: set[str], retries: int, engine: str, progress: _Progress) -> None:
+        self.results, self.done, self.retries, self.engine, self.progress = results, done, retries, engine, progress
+        self.attempts: dict[str, int] = {}
+        self.failed: list[str] = []
+        self.duplicates = 0
+
+    def handle(self, job: Job, outcome: Outcome) -> bool:
+        """Record one attempt's outcome; return whether to try the job again."""
+        if outcome["ok"]:
+            if job.key in self.done:  # a second result for a finished key: never appended twice
+                self.duplicates += 1
+                self.progress.finished(job.key, "duplicate result ignored", final=False)
+                return False
+            if outcome.get("record") is not None:
+                append_record(self.results, outcome["record"])
+            self.done.add(job.key)
+            self.progress.done += 1
+            self.progress.finished(job.key, "ok", final=True)
+            return False
+        attempt = self.attempts[job.key] = self.attempts.get(job.key, 0) + 1
+        append_record(
+            failures_path(self.results),
+            {
+                "key": job.key,
+                "job": job.to_dict(),
+                "attempt": attempt,
+                "error": outcome["error"],
+                "traceback": outcome["traceback"],
+                "engine": self.engine,
+                "host": outcome.get("host"),
+                "wall_s": outcome.get("wall_s"),
+                "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+            },
+        )
+        retry = attempt <= self.retries
+        if not retry:
+            self.failed.append(job.key)
+            self.progress.failed += 1
+        status = f"FAILED attempt {attempt}/{self.retries + 1} ({outcome['error']})" + ("; retrying" if retry else "")
+        self.progress.finished(job.key, status, final=not retry)
+        return retry
+
+
+def _drive(
+    todo: list[Job],
+    driver: _Driver,
+    submit: Callable[[Job], Hashable],
+    wait: Callable[[list[Hashable]], Iterable[tuple[Hashable, Outcome]]],
+    capacity: Callable[[], int],
+    in_flight: dict[Hashable, Job],
+) -> None:
+    """Keep ``capacity()`` jobs in ``in_flight`` until every job is done or has failed its last attempt."""
+    pending = deque(todo)
+    while pending or in_flight:
+        while pending and len(in_flight) < max(1, capacity()):
+            job = pending.popleft()
+            if job.key in driver.done:
+                continue
+            in_flight[submit(job)] = job
+            driver.progress.started()
+        for handle, outcome in wait(list(in_flight)):
+            job = in_flight.pop(handle)
+            if driver.handle(job, outcome):
+                pending.append(job)
+
+
+def _log_outcome(code: int, log: Path) -> Outcome:
+    """A failed job process's outcome from its exit code and the end of its log."""
+    text = log.read_text(encoding="utf-8", errors="replace") if log.exists() else ""
+    start = text.rfind("Traceback (most recent call last):")
+    tb = text[start:] if start >= 0 else "\n".join(text.splitlines()[-20:])
+    last = [line for line in tb.splitlines() if line.strip()]
+    error = last[-1] if start >= 0 and last else (f"killed by signal {-code}" if code < 0 else f"exit code {code}")
+    return {"ok": False, "error": error, "traceback": tb, "host": socket.gethostname()}
+
+
+def _run_local(
+    todo: list[Job],
+    driver: _Driver,
+    workers: int,
+    threads: int,
+    device: str,
+    options: dict[str, str | None],
+    log_dir: Path,
+) -> None:
+    """Each job as ``python -m sb3_pfpn.benchmark job`` (it appends its own record), ``workers`` at a time."""
+    log_dir.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ, OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
+
+    def launch(job: Job) -> Outcome:
+        import subprocess
+
+        log = log_dir / (job.key.replace("/", "_") + ".log")
+        attempt = driver.attempts.get(job.key, 0) + 1
+        with log.open("w" if attempt == 1 else "a", encoding="utf-8") as f:
+            if attempt > 1:
+                f.write(f"\n===== attempt {attempt} =====\n")
+                f.flush()
+            command = job.command(str(driver.results), threads=str(threads), device=device, **options)
+            code = subprocess.run(command, stdout=f, stderr=subprocess.STDOUT, env=env, check=False).returncode
+        return {"ok": True, "record": None} if code == 0 else _log_outcome(code, log)
+
+    with cf.ThreadPoolExecutor(max_workers=workers) as pool:
+
+        def wait(futures: list[Hashable]) -> list[tuple[Hashable, Outcome]]:
+            finished, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)  # type: ignore[arg-type]
+            return [(f, f.result()) for f in finished]  # type: ignore[attr-defined]
+
+        try:
+            _drive(todo, driver, lambda job: pool.submit(launch, job), wait, lambda: workers, {})
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+
+
+def _run_ray(
+    todo: list[Job],
+    driver: _Driver,
+    workers: int | None,
+    cpus_per_job: float,
+    gpus_per_job: float,
+    address: str | None,
+    runtime_env: dict[str, Any] | None,
+    options: dict[str, str | None],
+) -> None:
+    """Each job as a Ray task that returns its outcome; the driver appends the records."""
+    ray = import_ray()
+    started = not ray.is_initialized()
+    if started:
+        kwargs: dict[str, Any] = {"runtime_env": runtime_env}
+        if address:
+            kwargs["address"] = address
+        if not address and not os.environ.get("RAY_ADDRESS"):  # an embedded local instance
+            kwargs["include_dashboard"] = False
+            if workers:
+                kwargs["num_cpus"] = math.ceil(workers * cpus_per_job)
+        if not (address or "").startswith("ray://"):
+            kwargs["log_to_driver"] = False  # the bar stays readable; errors come back with the outcome
+        ray.init(**kwargs)
+    task = ray.remote(attempt_job).options(
+        num_cpus=cpus_per_job, num_gpus=gpus_per_job, max_retries=SYSTEM_RETRIES, retry_exceptions=False, name="sb3_pfpn_job"
+    )
+    threads = max(1, int(cpus_per_job))
+    device = "cuda" if gpus_per_job > 0 else "cpu"
+
+    def submit(job: Job) -> Hashable:
+        command = shlex.join(job.command(str(driver.results), python="python", threads=str(threads), device=device, **options))
+        return task.remote(job, options.get("save_dir"), options.get("tensorboard"), threads, device, command)
+
+    def wait(refs: list[Hashable]) -> list[tuple[Hashable, Outcome]]:
+        ready, _ = ray.wait(refs, num_returns=1)
+        outcomes = []
+        for ref in ready:
+            try:
+                outcomes.append((ref, ray.get(ref)))
+            except ray.exceptions.RayError as error:  # the worker or its node died more than max_retries times
+                outcomes.append(
+                    (
+                        ref,
+                        {
+                            "ok": False,
+                            "error": f"{type(error).__name__}: {str(error).splitlines()[0]}",
+                            "traceback": str(error),
+                        },
+                    )
+                )
+        return outcomes
+
+    def capacity() -> int:
+        if workers:
+            return workers
+        resources = ray.cluster_resources()
+        fits = resources.get("CPU", 0.0) / cpus_per_job if cpus_per_job > 0 else math.inf
+        if gpus_per_job > 0:
+            fits = min(fits, resources.get("GPU", 0.0) / gpus_per_job)
+        return max(1, int(fits)) if math.isfinite(fits) else len(todo)
+
+    in_flight: dict[Hashable, Job] = {}
+    try:
+        _drive(todo, driver, submit, wait, capacity, in_flight)
+    except BaseException:
+        for ref in in_flight:
+            ray.cancel(ref, force=True)
+        raise
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_grid(
+    jobs: list[Job],
+    results: str | Path,
+    engine: str = "local",
+    workers: int | None = 2,
+    cpus_per_job: float = 1,
+    gpus_per_job: float = 0,
+    retries: int = 0,
+    address: str | None = None,
+    runtime_env: dict[str, Any] | None = None,
+    save_dir: str | None = None,
+    tensorboard_log: str | None = None,
+    log_dir: str | Path | None = None,
+    progress: bool | None = None,
+) -> list[str]:
+    """Run the jobs not yet in ``results`` on an engine.
+
+    :param jobs: the grid (a key listed twice runs once)
+    :param results: the JSONL results file
+    :param engine: ``local`` (processes on this machine) or ``ray``
+    :param workers: jobs in flight at once; ``None``: 2 locally, the cluster's capacity on Ray (and
+        the size of an embedded Ray instance, ``workers * cpus_per_job`` CPUs, when given)
+    :param cpus_per_job: CPUs per job (Ray's ``num_cpus``; torch threads ``max(1, int(cpus_per_job))``)
+    :param gpus_per_job: GPUs per job (Ray's ``num_gpus``, fractions allowed); above 0 the model is on ``cuda``
+    :param retries: further attempts of a job that raised (each failed attempt is in the failures file)
+    :param address: Ray only: empty or None starts an embedded local instance (unless ``RAY_ADDRESS``
+        is set); ``auto`` joins the cluster of ``ray start`` on this machine; ``ray://host:10001``
+        connects through Ray Client
+    :param runtime_env: Ray only: the job's ``runtime_env`` (e.g. ``{"pip": ["sb3-pfpn[bench,zoo]"]}``)
+    :param save_dir: passed to every job (a folder on the machine that runs it)
+    :param tensorboard_log: passed to every job
+    :param log_dir: local only: job output in ``<log_dir>/<key>.log`` (default: ``logs`` next to ``results``)
+    :param progress: show the tqdm bar (None: only on a terminal)
+    :return: the keys of the jobs that failed every attempt
+    """
+    if engine not in ENGINES:
+        raise ValueError(f"unknown engine {engine!r}; choose from {list(ENGINES)}")
+    if engine == "ray":
+        import_ray()
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    if cpus_per_job <= 0 or gpus_per_job < 0:
+        raise ValueError(f"cpus_per_job must be > 0 and gpus_per_job >= 0, got {cpus_per_job} and {gpus_per_job}")
+    if engine == "local" and cpus_per_job != int(cpus_per_job):
+        raise ValueError(f"the local engine runs a job on whole CPUs; got cpus_per_job={cpus_per_job}")
+    if retries < 0:
+        raise ValueError(f"retries must be >= 0, got {retries}")
+    results = Path(results)
+    done = {str(r["key"]) for r in load_records(results) if "key" in r}
+    todo = list({job.key: job for job in jobs if job.key not in done}.values())
+    print(f"{len(todo)} jobs to run, {len(jobs) - len(todo)} already in {results}", flush=True)
+    options = {"save_dir": save_dir, "tensorboard": tensorboard_log}
+    bar = _Progress(len(todo), progress)
+    driver = _Driver(results, done, retries, engine, bar)
+    try:
+        if engine == "local":
+            log_dir = Path(log_dir) if log_dir is not None else results.parent / "logs"
+            device = "cuda" if gpus_per_job > 0 else "cpu"
+            _run_local(todo, driver, workers or 2, int(cpus_per_job), device, options, log_dir)
+        else:
+            _run_ray(todo, driver, workers, cpus_per_job, gpus_per_job, address, runtime_env, options)
+    finally:
+        bar.close()
+    return driver.failed

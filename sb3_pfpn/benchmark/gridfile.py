@@ -1,0 +1,205 @@
+"""Grids as YAML files, checked before any job starts.
+
+A grid file names the algorithms, policy families, env ids, seeds, the training budget and the
+evaluation settings (``benchmarks/grids/quick.yml`` and ``full.yml`` are the published tiers)::
+
+    algos: [ppo, sac]
+    policies: [gaussian, discrete, pfpn]     # DISCRETE has no SAC policy: left out of SAC's jobs
+    envs: [HalfCheetahBulletEnv-v0, ReacherBulletEnv-v0]
+    seeds: [0, 1, 2, 3, 4]
+    timesteps:                               # one number, {algo: number} or {algo: {env: number, default: number}}
+      ppo: {default: 2000000, ReacherBulletEnv-v0: 1000000}
+      sac: 1000000
+    eval_freq: 20000
+    eval_episodes: 10
+    results: benchmarks/results/full_tier.jsonl   # optional: the default --results
+
+:func:`load_grid` reads and checks a file; every problem is reported at once, naming the file,
+the field and the fix, before anything runs or is written.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import product
+from pathlib import Path
+from typing import Any
+
+from sb3_pfpn.benchmark.grid import ALGO_SETTINGS, POLICY_FAMILIES, Job
+
+__all__ = ["GRID_FIELDS", "GridError", "GridSpec", "load_grid"]
+
+#: The keys of a grid file, with what each must be.
+GRID_FIELDS: dict[str, str] = {
+    "name": "a short name (optional)",
+    "description": "free text (optional)",
+    "algos": f"a list of algorithms out of {sorted(ALGO_SETTINGS)}",
+    "policies": f"a list of policy families out of {sorted(POLICY_FAMILIES)}",
+    "envs": "a list of registered gymnasium env ids",
+    "seeds": "a list of distinct non-negative integers",
+    "timesteps": "a positive integer, or {algo: integer}, or {algo: {env id or 'default': integer}}",
+    "eval_freq": "a positive integer (env steps between evaluations; default 20000)",
+    "eval_episodes": "a positive integer (episodes per evaluation; default 10)",
+    "n_particles": "a positive integer (PFPN particles per action dimension; default 10)",
+    "n_bins": "a positive integer (DISCRETE bins per action dimension; default 11)",
+    "results": "the default results file (optional; --results overrides it)",
+}
+_REQUIRED = ("algos", "policies", "envs", "seeds", "timesteps")
+
+
+class GridError(ValueError):
+    """A grid file that cannot run; the message lists every problem with its fix."""
+
+
+@dataclass
+class GridSpec:
+    """A checked grid.
+
+    :param algos: algorithms
+    :param policies: policy families
+    :param envs: env ids
+    :param seeds: seeds
+    :param timesteps: ``{algo: {env: budget}}`` for every algorithm and env of the grid
+    :param eval_freq: env steps between evaluations
+    :param eval_episodes: episodes per evaluation
+    :param n_particles: PFPN particles per action dimension
+    :param n_bins: DISCRETE bins per action dimension
+    :param results: the default results file, or None
+    :param name: the grid's name
+    """
+
+    algos: list[str]
+    policies: list[str]
+    envs: list[str]
+    seeds: list[int]
+    timesteps: dict[str, dict[str, int]]
+    eval_freq: int = 20_000
+    eval_episodes: int = 10
+    n_particles: int = 10
+    n_bins: int = 11
+    results: str | None = None
+    name: str = "grid"
+
+    def jobs(self) -> list[Job]:
+        """Every valid (algo, family, env, seed) job, seeds outermost (as :func:`~sb3_pfpn.benchmark.grid.expand_grid`)."""
+        knobs = {"eval_freq": self.eval_freq, "eval_episodes": self.eval_episodes}
+        knobs |= {"n_particles": self.n_particles, "n_bins": self.n_bins}
+        return [
+            Job(algo, family, env_id, seed, self.timesteps[algo][env_id], **knobs)
+            for seed, algo, env_id, family in product(self.seeds, self.algos, self.envs, self.policies)
+            if algo in POLICY_FAMILIES[family][1]
+        ]
+
+
+def _is_int(value: Any, minimum: int) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= minimum
+
+
+def _names(data: dict[str, Any], key: str, known: list[str] | None, problems: list[str]) -> list[Any]:
+    """A non-empty list field, every entry known (when ``known`` is given) and listed once."""
+    value = data.get(key)
+    if not isinstance(value, list) or not value:
+        problems.append(f"{key}: must be {GRID_FIELDS[key]}, got {value!r}")
+        return []
+    if known is not None:
+        for name in value:
+            if name not in known:
+                problems.append(f"{key}: unknown {name!r}; choose from {known}")
+    if len(set(map(str, value))) != len(value):
+        problems.append(f"{key}: {value} lists an entry twice; list each once")
+    return value
+
+
+def _budgets(value: Any, algos: list[str], envs: list[str], problems: list[str]) -> dict[str, dict[str, int]]:
+    """``timesteps`` as ``{algo: {env: budget}}``, every entry checked."""
+    budgets: dict[str, dict[str, int]] = {}
+    if not isinstance(value, dict):
+        value = dict.fromkeys(algos, value)
+    for algo in value:
+        if algo not in algos:
+            problems.append(f"timesteps: {algo!r} is not one of the grid's algos {algos}")
+    for algo in algos:
+        if algo not in value:
+            problems.append(f"timesteps: no budget for {algo!r}; add '{algo}: <steps>'")
+            continue
+        per_env = value[algo] if isinstance(value[algo], dict) else {"default": value[algo]}
+        for env_id in per_env:
+            if env_id != "default" and env_id not in envs:
+                problems.append(f"timesteps.{algo}: {env_id!r} is not one of the grid's envs")
+        budgets[algo] = {}
+        for env_id in envs:
+            steps = per_env.get(env_id, per_env.get("default"))
+            if steps is None:
+                problems.append(f"timesteps.{algo}: no budget for {env_id!r}; add it or a 'default'")
+            elif not _is_int(steps, 1):
+                problems.append(
+                    f"timesteps.{algo}.{env_id}: must be a positive integer (use !!int or 2_000_000), got {steps!r}"
+                )
+            else:
+                budgets[algo][env_id] = steps
+    return budgets
+
+
+def check_grid(data: Any, source: str = "grid") -> GridSpec:
+    """Check a grid mapping (a parsed YAML file) and return it as a :class:`GridSpec`.
+
+    :param data: the mapping
+    :param source: the file name for the messages
+    :raises GridError: listing every problem
+    """
+    from sb3_pfpn.benchmark.run import check_env_id
+
+    if not isinstance(data, dict):
+        raise GridError(f"{source}: a grid file is a mapping with the keys {sorted(GRID_FIELDS)}, got {type(data).__name__}")
+    problems = [f"unknown key {key!r}; the keys are {sorted(GRID_FIELDS)}" for key in data if key not in GRID_FIELDS]
+    problems += [f"{key}: missing; it must be {GRID_FIELDS[key]}" for key in _REQUIRED if key not in data]
+    algos = _names(data, "algos", sorted(ALGO_SETTINGS), problems) if "algos" in data else []
+    policies = _names(data, "policies", sorted(POLICY_FAMILIES), problems) if "policies" in data else []
+    envs = _names(data, "envs", None, problems) if "envs" in data else []
+    seeds = _names(data, "seeds", None, problems) if "seeds" in data else []
+    for env_id in envs:
+        try:
+            check_env_id(str(env_id))
+        except (ValueError, ImportError) as error:
+            problems.append(f"envs: {error}")
+    for seed in seeds:
+        if not _is_int(seed, 0):
+            problems.append(f"seeds: {seed!r} is not a non-negative integer")
+    for family in policies:
+        if family in POLICY_FAMILIES and algos and not set(POLICY_FAMILIES[family][1]) & set(algos):
+            problems.append(
+                f"policies: {family!r} runs with none of the algos {algos} (it runs with {list(POLICY_FAMILIES[family][1])})"
+            )
+    known_algos = [a for a in algos if a in ALGO_SETTINGS]
+    budgets = _budgets(data["timesteps"], known_algos, envs, problems) if "timesteps" in data and envs else {}
+    knobs = {}
+    for key, default in (("eval_freq", 20_000), ("eval_episodes", 10), ("n_particles", 10), ("n_bins", 11)):
+        knobs[key] = data.get(key, default)
+        if not _is_int(knobs[key], 1):
+            problems.append(f"{key}: must be {GRID_FIELDS[key]}, got {knobs[key]!r}")
+    if problems:
+        raise GridError(f"{source} cannot run:\n" + "\n".join(f"  - {p}" for p in problems))
+    results = data.get("results")
+    name = str(data.get("name", Path(source).stem))
+    return GridSpec(
+        algos, policies, envs, seeds, budgets, results=None if results is None else str(results), name=name, **knobs
+    )
+
+
+def load_grid(path: str | Path) -> GridSpec:
+    """Read and check a grid YAML file.
+
+    :param path: the file
+    :return: the checked grid
+    :raises GridError: naming the file and every problem (a missing file, bad YAML, unknown names, bad budgets)
+    """
+    import yaml
+
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except OSError as error:
+        raise GridError(f"cannot read the grid file {path}: {error.strerror}") from error
+    except yaml.YAMLError as error:
+        raise GridError(f"{path} is not valid YAML: {error}") from error
+    return check_grid(data, str(path))
