@@ -128,3 +128,77 @@ def test_auc_is_the_time_average() -> None:
     points = [(0, 0.0), (10, 10.0), (20, 10.0)]
     curve = [{"timesteps": t, "mean_return": y} for t, y in points]
     assert auc(curve) == pytest.approx((50 + 100) / 20)
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_published_grid_files() -> None:
+    from sb3_pfpn.benchmark.gridfile import load_grid
+
+    quick = load_grid(REPO / "benchmarks" / "grids" / "quick.yml")
+    # the grid file is the quick tier as published: the same 30 job keys as its results file
+    assert {j.key for j in quick.jobs()} == {r["key"] for r in load_records(REPO / quick.results)}
+    full = load_grid(REPO / "benchmarks" / "grids" / "full.yml")
+    jobs = full.jobs()
+    assert len(jobs) == 5 * 5 * (3 + 2)  # 5 tasks x 5 seeds x (PPO: 3 families, SAC: no DISCRETE)
+    budgets = {(j.algo, j.env_id): j.timesteps for j in jobs}
+    assert budgets[("ppo", "HalfCheetahBulletEnv-v0")] == 2_000_000 and budgets[("ppo", "HumanoidBulletEnv-v0")] == 3_000_000
+    assert budgets[("sac", "ReacherBulletEnv-v0")] == 300_000 and budgets[("sac", "AntBulletEnv-v0")] == 1_000_000
+
+
+def test_grid_file_options_override_it(tmp_path: Path) -> None:
+    grid = str(REPO / "benchmarks" / "grids" / "quick.yml")
+    out = _cli(
+        "jobs", "--grid", grid, "--seeds", "7", "--policies", "pfpn", "--results", str(tmp_path / "r.jsonl"), cwd=tmp_path
+    )
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.strip().splitlines()
+    assert len(lines) == 2 and all("--seed 7 " in line and "--timesteps 300000 " in line for line in lines)
+
+
+def test_bad_grid_file_lists_every_problem_before_any_job(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yml"
+    bad.write_text(
+        "algos: [ppo, dqn]\npolicies: [pfpn, beta]\nenvs: [Pendulum-v1, NoSuchEnv-v0]\nseeds: [0, -1]\n"
+        "timesteps: {ppo: 1e6}\neval_episode: 3\n",
+        encoding="utf-8",
+    )
+    results = tmp_path / "r.jsonl"
+    out = _cli("run", "--grid", str(bad), "--results", str(results), cwd=tmp_path)
+    assert out.returncode != 0 and "Traceback" not in out.stderr
+    for problem in (
+        "unknown key 'eval_episode'",
+        "algos: unknown 'dqn'",
+        "policies: unknown 'beta'",
+        "'NoSuchEnv-v0' is not registered",
+        "seeds: -1 is not a non-negative integer",
+        "timesteps.ppo.Pendulum-v1: must be a positive integer (use !!int or 2_000_000), got '1e6'",
+    ):
+        assert problem in out.stderr, out.stderr
+    assert not results.exists() and not (tmp_path / "logs").exists()
+    missing = _cli("run", "--grid", str(tmp_path / "nope.yml"), "--results", str(results), cwd=tmp_path)
+    assert missing.returncode != 0 and "cannot read the grid file" in missing.stderr
+
+
+def test_local_engine_records_a_failed_job_and_retries_it(tmp_path: Path) -> None:
+    from sb3_pfpn.benchmark.engines import failures_path, run_grid
+
+    results = tmp_path / "r.jsonl"
+    bad = Job("a2c", "gaussian", "NoSuchEnv-v0", 0, 200, eval_freq=100, eval_episodes=1)  # fails in its process
+    assert run_grid([bad], results, engine="local", retries=1, progress=False) == [bad.key]
+    attempts = [json.loads(line) for line in failures_path(results).read_text(encoding="utf-8").splitlines()]
+    assert [a["attempt"] for a in attempts] == [1, 2] and all(a["engine"] == "local" for a in attempts)
+    for a in attempts:
+        assert a["error"] == "ValueError: env id 'NoSuchEnv-v0' is not registered (is its package installed and imported?)"
+        assert a["traceback"].startswith("Traceback (most recent call last):") and "check_env_id" in a["traceback"]
+    assert not results.exists()  # a failure is never a result
+
+
+def test_ray_engine_without_ray_names_the_install_command(tmp_path: Path) -> None:
+    code = "import sys; sys.modules['ray'] = None; from sb3_pfpn.benchmark.__main__ import main; main(sys.argv[1:])"
+    args = ["run", "--engine", "ray", "--envs", "Pendulum-v1", "--results", str(tmp_path / "r.jsonl")]
+    out = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, cwd=tmp_path, check=False)
+    assert out.returncode != 0 and "Traceback" not in out.stderr
+    assert "--engine ray needs Ray" in out.stderr and "pip install 'sb3-pfpn[cluster]'" in out.stderr
+    assert not (tmp_path / "r.jsonl").exists()

@@ -157,6 +157,9 @@ def main(argv: list[str] | None = None) -> None:
     job.add_argument("--seed", type=int, default=0, help="training seed")
     job.add_argument("--threads", type=int, default=1, help="torch threads")
     job.add_argument("--device", default="cpu", help="torch device")
+    job.add_argument(
+        "--policy-kwargs", type=json.loads, default={}, help="further policy kwargs as JSON, e.g. '{\"logits_gain\": 1.0}'"
+    )
     _add_job_options(job)
     report = sub.add_parser("report", help="rebuild the rliable table and the PNG curves from a results file")
     report.add_argument("--results", required=True, help="JSONL results file")
@@ -175,7 +178,9 @@ def main(argv: list[str] | None = None) -> None:
             if j.key not in done:
                 print(j.shell(args.results, save_dir=args.save_dir, tensorboard=args.tensorboard))
     elif args.command == "job":
-        j = Job(args.algo, args.policy, args.env, args.seed, args.timesteps, **_job_fields(args))
+        j = Job(
+            args.algo, args.policy, args.env, args.seed, args.timesteps, **_job_fields(args), policy_kwargs=args.policy_kwargs
+        )
         if j.key in {r.get("key") for r in load_records(args.results)}:
             print(f"{j.key} is already in {args.results}; skipped")
             return

@@ -164,6 +164,8 @@ class Job:
         argv += ["--env", self.env_id, "--seed", str(self.seed), "--timesteps", str(self.timesteps)]
         argv += ["--eval-freq", str(self.eval_freq), "--eval-episodes", str(self.eval_episodes)]
         argv += ["--n-particles", str(self.n_particles), "--n-bins", str(self.n_bins), "--results", results]
+        if self.policy_kwargs:
+            argv += ["--policy-kwargs", json.dumps(self.policy_kwargs, sort_keys=True)]
         for name, value in options.items():
             if value is not None:
                 argv += ["--" + name.replace("_", "-"), str(value)]
