@@ -1,390 +1,160 @@
-"""DPG paper, section 5.2: COPDAC-Q vs a stochastic actor-critic on the same tile-coded features.
+"""DPG paper, section 5.2, by its protocol: COPDAC-Q vs SAC vs OffPAC on the same tile-coded features.
 
-COPDAC-Q is :class:`sb3_pfpn.DPG` with ``LinearPolicy`` (incremental updates) and Gaussian behaviour
-noise; the stochastic actor-critic is SB3's A2C with a linear Gaussian actor and a linear baseline on
-the same :class:`~sb3_pfpn.TileCoding` features (``net_arch=[]``), its std initialised to half the
-legal action range (the paper's setting). Rewards are normalised for both (``VecNormalize``,
-``norm_obs=False`` so the tiles keep their ranges).
+The learners and the protocol live in :mod:`sb3_pfpn.dpg.standard_tasks` and
+:mod:`sb3_pfpn.dpg.baselines`. Phase 1 runs every config of each method's grid on the
+``--select-seeds``; phase 2 reruns each (env, method)'s best config (mean AUC of the test curve)
+on the ``--report-seeds``. Every finished run is appended to ``<out>/<name>.jsonl`` (a rerun skips
+jobs already there); ``<name>.md`` and one ``<name>_<env>.png`` per task (mean test return of the
+report seeds with a 95% confidence band, like the paper's Figure 2) are rebuilt from the records.
 
-Step sizes are chosen on a grid: COPDAC-Q takes every combination of ``--alpha-theta``, ``--alpha-w``,
-``--alpha-v`` (default: alpha_v = alpha_w) and ``--noise-std`` (behaviour std as a fraction of the
-half-range); A2C takes every ``--a2c-lr``. Each (algo, env, config, seed) is one job; finished runs
-are appended to ``<out>/dpg_tasks.jsonl`` with their config (a job already there with the same
-timesteps and eval settings is skipped; records written before configs were recorded read as the
-default config). A COPDAC-Q run that raises :class:`~sb3_pfpn.dpg.DivergenceError` is recorded as
-diverged (final return and AUC null) and its config ranks below every config that did not diverge.
+Example (the committed, reduced run)::
 
-Selection rule: per (env, algo), the config with the best mean AUC over the ``--seeds`` (alias
-``--select-seeds``) among configs run on all of them. Reporting that config on the same seeds is
-optimistic (the maximum of noisy means is biased up); with ``--report-seeds`` the best config is
-rerun on those other seeds and the main table reports them. ``dpg_tasks.md`` (best config per
-(env, algo) with per-seed finals, then every config's mean AUC) and one PNG per env (best config of
-each algorithm) are rebuilt from every record with the requested timesteps and eval settings.
-
-Recommended grid (8 COPDAC-Q and 2 A2C configs x 3 envs, selected on 5 seeds, reported on 5 more;
-not run yet)::
-
-    python scripts/dpg_standard_tasks.py --timesteps 100000 --eval-freq 10000 --eval-episodes 5 \\
-        --alpha-theta 1e-3 1e-2 --alpha-w 1e-2 1e-1 --noise-std 0.1 0.3 --a2c-lr 1e-3 1e-2 \\
-        --seeds 0 1 2 3 4 --report-seeds 5 6 7 8 9
-
-Cost on this 2-core machine (2 workers), estimated from the preliminary run's records (they have no
-``wall_s``: job times are the gaps between their finish dates; 30k steps, 4 evaluations x 3 episodes):
-COPDAC-Q took 85-107 s per job (about 3 ms per training step, with 2 jobs sharing the 2 cores;
-evaluation is a small part), A2C 21-58 s. At that pace a 100k-step job with 11 x 5 evaluation
-episodes is about 6 min (COPDAC-Q) and 2 min (A2C), so the grid's 120 + 15 COPDAC-Q and
-30 + 15 A2C jobs take about (135 x 6 + 45 x 2) / 2 min = 7.5 hours; about 4 hours if DPG runs at
-the 600-800 updates/s measured alone. Diverging configs stop early. New records carry ``wall_s``.
-
-The preliminary (untuned) run::
-
-    python scripts/dpg_standard_tasks.py --seeds 0 1 2 --timesteps 30000 --eval-freq 10000 --eval-episodes 3
+    python scripts/dpg_standard_tasks.py --steps 30000 --eval-every 3000 --eval-episodes 1 \\
+        --select-seeds 100 101 --report-seeds 0 1 2 3 4 5 6 7 8 9
 """
 
 from __future__ import annotations
 
 import argparse
-import math
-import shlex
+import json
 import statistics
-import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
+import matplotlib
 import numpy as np
-import torch as th
-from compare_learning import plot
-from stable_baselines3 import A2C
-from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.noise import NormalActionNoise
-from stable_baselines3.common.vec_env import VecNormalize
 
-import sb3_pfpn  # noqa: F401  (registers the puddle world)
-from sb3_pfpn import DPG, TileCoding
-from sb3_pfpn.benchmark.run import PeriodicEval, append_record, auc, machine_info
-from sb3_pfpn.benchmark.run import load_records as load_jsonl
-from sb3_pfpn.dpg import DivergenceError
+from sb3_pfpn.benchmark.run import append_record, load_records, machine_info
+from sb3_pfpn.dpg.standard_tasks import ENVS, GAMMA, TILES, best_config, default_grid, run_job, summary_rows
 
-ALGOS = ("copdac_q", "a2c")
-GAMMA = {"sb3_pfpn/PuddleWorld-v0": 0.999}
-FEATURES: dict[str, Any] = dict(features_extractor_class=TileCoding, features_extractor_kwargs=dict(n_tilings=8, n_tiles=6))
-#: The config of each algorithm before the grid existed (what records without a ``config`` ran with).
-DEFAULT_CONFIG: dict[str, dict[str, float]] = {
-    "copdac_q": {"alpha_theta": 1e-3, "alpha_w": 1e-2, "alpha_v": 1e-2, "noise_std": 0.1},
-    "a2c": {"learning_rate": 1e-3},
-}
-#: A2C settings besides the learning rate: linear actor and critic on the features, std = half the range.
-A2C_KWARGS: dict[str, Any] = dict(n_steps=8)
-#: ``--eval-episodes`` default of the script that wrote records without ``eval_episodes``.
-OLD_EVAL_EPISODES = 5
-
-Config = dict[str, float]
-Job = tuple[str, str, Config, int, int, int, int]  # algo, env, config, seed, timesteps, eval_freq, eval_episodes
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
 
 
-def config_label(config: Config) -> str:
-    """``alpha_theta=0.001 alpha_w=0.01 ...``, for tables and legends."""
-    return " ".join(f"{k}={v:g}" for k, v in config.items())
-
-
-def config_key(config: Config) -> tuple[tuple[str, float], ...]:
-    """A hashable, order-independent form of a config."""
-    return tuple(sorted(config.items()))
-
-
-def grid(algo: str, args: argparse.Namespace) -> list[Config]:
-    """Every step-size config of ``algo`` on the command line's grid."""
-    if algo == "a2c":
-        return [{"learning_rate": lr} for lr in args.a2c_lr]
-    return [
-        {"alpha_theta": at, "alpha_w": aw, "alpha_v": av, "noise_std": ns}
-        for at in args.alpha_theta
-        for aw in args.alpha_w
-        for av in args.alpha_v or [aw]
-        for ns in args.noise_std
-    ]
-
-
-def normalize_record(record: dict[str, Any]) -> dict[str, Any]:
-    """Fill the fields that older records lack: the default config, eval episodes (from the command), diverged."""
-    record = dict(record)
-    record.setdefault("config", DEFAULT_CONFIG[record["policy"]])
-    record.setdefault("diverged", False)
-    if "eval_episodes" not in record:
-        tokens = shlex.split(record.get("machine", {}).get("command", ""))
-        episodes = OLD_EVAL_EPISODES
-        for i, token in enumerate(tokens):
-            if token == "--eval-episodes" and i + 1 < len(tokens):
-                episodes = int(tokens[i + 1])
-            elif token.startswith("--eval-episodes="):
-                episodes = int(token.split("=", 1)[1])
-        record["eval_episodes"] = episodes
-    return record
-
-
-def job_key(algo: str, env_id: str, config: Config, seed: int, timesteps: int, eval_freq: int, eval_episodes: int) -> tuple:
+def job_key(method: str, env_id: str, config: dict[str, float], seed: int, args: argparse.Namespace) -> str:
     """What makes two runs the same job."""
-    return (algo, env_id, config_key(config), seed, timesteps, eval_freq, eval_episodes)
-
-
-def record_key(r: dict[str, Any]) -> tuple:
-    """:func:`job_key` of a (normalised) record."""
-    return job_key(r["policy"], r["env"], r["config"], r["seed"], r["timesteps"], r["eval_freq"], r["eval_episodes"])
-
-
-def load_records(path: Path) -> list[dict[str, Any]]:
-    """Every record of the JSONL file, normalised (none if the file does not exist)."""
-    return [normalize_record(r) for r in load_jsonl(path)]
-
-
-def run_job(
-    algo: str, env_id: str, config: Config, seed: int, timesteps: int, eval_freq: int, eval_episodes: int
-) -> dict[str, Any]:
-    """Train one model with periodic deterministic evaluation (in a worker process).
-
-    :return: the run's record; a DPG :class:`DivergenceError` gives ``diverged=True`` and null final return and AUC
-    """
-    th.set_num_threads(1)
-    gamma = GAMMA.get(env_id, 0.99)
-    env = VecNormalize(make_vec_env(env_id, n_envs=1, seed=seed), norm_obs=False, norm_reward=True, gamma=gamma)
-    eval_env = VecNormalize(
-        make_vec_env(env_id, n_envs=1, seed=seed + 10_000), norm_obs=False, norm_reward=False, training=False
+    return json.dumps(
+        [method, env_id, sorted(config.items()), seed, args.steps, args.eval_every, args.eval_episodes, args.max_episode_steps]
     )
-    half_range = float(np.mean(env.action_space.high - env.action_space.low) / 2)
-    if algo == "copdac_q":
-        m = env.action_space.shape[0]
-        alphas = {k: config[k] for k in ("alpha_theta", "alpha_w", "alpha_v")}
-        # The noise acts in DPG's scaled action space [-1, 1], so its std is a fraction of the half-range.
-        noise = NormalActionNoise(np.zeros(m), config["noise_std"] * np.ones(m))
-        model = DPG(
-            "LinearPolicy", env, gamma=gamma, action_noise=noise, policy_kwargs=FEATURES, seed=seed, device="cpu", **alphas
-        )
-    else:
-        kwargs = dict(FEATURES, net_arch=[], log_std_init=float(np.log(half_range)))
-        model = A2C(
-            "MlpPolicy",
-            env,
-            gamma=gamma,
-            learning_rate=config["learning_rate"],
-            policy_kwargs=kwargs,
-            seed=seed,
-            device="cpu",
-            **A2C_KWARGS,
-        )
-    callback = PeriodicEval(eval_env, eval_freq, eval_episodes)
-    start = time.perf_counter()
-    error = None
-    try:
-        model.learn(timesteps, callback=callback)
-    except DivergenceError as exc:
-        error = str(exc)
-    curve = callback.curve
-    return {
-        "policy": algo,
-        "env": env_id,
-        "config": config,
-        "seed": seed,
-        "timesteps": timesteps,
-        "eval_freq": eval_freq,
-        "eval_episodes": eval_episodes,
-        "curve": curve,
-        "diverged": error is not None,
-        "error": error,
-        "final_return": None if error else curve[-1]["mean_return"],
-        "auc": None if error else auc(curve),
-        "wall_s": time.perf_counter() - start,
-        "machine": machine_info(),
-    }
 
 
-def rank_configs(runs: list[dict[str, Any]], env_id: str, algo: str, seeds: list[int]) -> list[dict[str, Any]]:
-    """Every config of (env, algo) on ``seeds``, best first.
-
-    Order: configs with no diverged seed first, then those run on every seed in ``seeds``, then by mean AUC
-    (a config with a diverged seed has mean AUC -inf, i.e. is worst).
-    """
-    by_config: dict[tuple, list[dict[str, Any]]] = {}
-    for r in runs:
-        if r["env"] == env_id and r["policy"] == algo and r["seed"] in seeds:
-            by_config.setdefault(config_key(r["config"]), []).append(r)
-    rows = []
-    for rs in by_config.values():
-        rs = sorted(rs, key=lambda r: r["seed"])
-        n_diverged = sum(r["diverged"] for r in rs)
-        rows.append(
-            {
-                "config": rs[0]["config"],
-                "seeds": [r["seed"] for r in rs],
-                "n_diverged": n_diverged,
-                "complete": set(seeds) <= {r["seed"] for r in rs},
-                "auc_mean": -math.inf if n_diverged else statistics.mean(r["auc"] for r in rs),
-            }
-        )
-    return sorted(rows, key=lambda row: (row["n_diverged"] == 0, row["complete"], row["auc_mean"]), reverse=True)
-
-
-def best_runs(
-    runs: list[dict[str, Any]], env_id: str, algo: str, select_seeds: list[int], report_seeds: list[int]
-) -> tuple[dict[str, Any] | None, list[dict[str, Any]]]:
-    """The best config of (env, algo) selected on ``select_seeds`` and its records on ``report_seeds``."""
-    ranking = rank_configs(runs, env_id, algo, select_seeds)
-    if not ranking:
-        return None, []
-    best = ranking[0]
-    rs = [
-        r
-        for r in runs
-        if r["env"] == env_id
-        and r["policy"] == algo
-        and r["seed"] in report_seeds
-        and config_key(r["config"]) == config_key(best["config"])
-    ]
-    return best, sorted(rs, key=lambda r: r["seed"])
-
-
-def _fmt(x: float | None) -> str:
-    """A return or AUC to one decimal, ``diverged`` for null."""
-    return "diverged" if x is None else f"{x:.1f}"
-
-
-def table(args: argparse.Namespace, runs: list[dict[str, Any]]) -> list[str]:
-    """The markdown: the best config per (env, algo) with its per-seed finals, then every config's mean AUC."""
+def report(args: argparse.Namespace, runs: list[dict[str, Any]]) -> list[str]:
+    """The markdown table and the figures."""
     info = machine_info()
-    select, report = args.seeds, args.report_seeds or args.seeds
-    if report == select:
-        seeds_note = (
-            f"selected and reported on the same seeds {select}: **optimistic** (the best of several noisy means is "
-            "biased up); pass `--report-seeds` with other seeds for an unbiased report"
-        )
-    else:
-        seeds_note = f"selected on seeds {select}, reported on the other seeds {report}"
+    rows = summary_rows(runs, args.envs, args.methods, args.select_seeds, args.report_seeds)
     lines = [
-        "# DPG paper 5.2: COPDAC-Q vs A2C on the same tile-coded linear features",
+        "# DPG paper 5.2 by its protocol: COPDAC-Q vs SAC vs OffPAC (incremental, linear, tile coding)",
         "",
-        f"- command (last): `{info['command']}`; date: {info['date']}; machine: {info['cpu_model']}, "
-        f"{info['cpu_count']} cores",
-        f"- {args.timesteps} steps per run; tile coding {FEATURES['features_extractor_kwargs']}; rewards normalised "
-        f"(VecNormalize, eval on raw rewards); COPDAC-Q: DPG LinearPolicy, incremental, Gaussian behaviour noise "
-        f"(noise_std = fraction of the half-range); A2C {A2C_KWARGS}, linear actor and critic, std = half the range; "
-        f"deterministic eval every {args.eval_freq} steps, {args.eval_episodes} episodes; AUC = time-averaged eval return",
-        "- **selection rule**: per (env, algorithm), the step-size config with the best mean AUC across the selection "
-        "seeds, among configs run on all of them; a config with a diverged seed (DivergenceError) ranks last",
-        f"- {seeds_note}",
+        f"- command: `{info['command']}`; date: {info['date']}; machine: {info['cpu_model']}, {info['cpu_count']} cores",
+        f"- {args.steps} training steps per run; episodes cut at {args.max_episode_steps} steps (training and tests); "
+        "gamma 0.99 "
+        f"({GAMMA}); tile coding {TILES} per task (features sum to 1); test = capped mean action, "
+        f"{args.eval_episodes} episode(s) every {args.eval_every} steps; AUC = mean test return over the curve",
+        f"- step sizes selected on seeds {args.select_seeds} (best mean AUC; a diverged seed ranks a config last), "
+        f"reported on seeds {args.report_seeds}",
         "",
-        "| env | algorithm | best config | seeds | final return median (min-max) | per-seed final | mean AUC |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for env_id in args.envs:
-        for algo in args.algos:
-            best, rs = best_runs(runs, env_id, algo, select, report)
-            if best is None:
-                continue
-            finals = [r["final_return"] for r in rs]
-            ok = [f for f in finals if f is not None]
-            summary = f"{statistics.median(ok):.1f} ({min(ok):.1f} to {max(ok):.1f})" if ok else "-"
-            mean_auc = _fmt(statistics.mean(r["auc"] for r in rs)) if rs and len(ok) == len(rs) else "-"
-            lines.append(
-                f"| {env_id} | {algo} | {config_label(best['config'])} | {[r['seed'] for r in rs]} | {summary} | "
-                f"{', '.join(_fmt(f) for f in finals)} | {mean_auc} |"
-            )
-    lines += [
-        "",
-        f"Every config (mean AUC on the selection seeds {select}, best first):",
-        "",
-        "| env | algorithm | config | seeds | diverged seeds | mean AUC |",
+        "| task | method | selected config | report seeds | final test return, mean (95% CI) | mean AUC |",
         "|---|---|---|---|---|---|",
     ]
+    for row in rows:
+        rs = row["runs"]
+        label = " ".join(f"{k}={v:g}" for k, v in row["config"].items())
+        finals = [r["final_return"] for r in rs if not r["diverged"]]
+        n_div = sum(r["diverged"] for r in rs)
+        if len(finals) >= 2:
+            half = 1.96 * statistics.stdev(finals) / np.sqrt(len(finals))
+            final = f"{statistics.mean(finals):.1f} (+-{half:.1f})"
+        else:
+            final = "-"
+        aucs = [r["auc"] for r in rs if not r["diverged"]]
+        mean_auc = f"{statistics.mean(aucs):.1f}" if aucs else "-"
+        lines.append(
+            f"| {row['env']} | {row['method']} | {label} | {len(rs)}{f' ({n_div} diverged)' if n_div else ''} "
+            f"| {final} | {mean_auc} |"
+        )
+    lines += ["", "Every config on the selection seeds (mean AUC, best first):", "", "| task | method | config | mean AUC |"]
+    lines.append("|---|---|---|---|")
     for env_id in args.envs:
-        for algo in args.algos:
-            for row in rank_configs(runs, env_id, algo, select):
-                mean_auc = "diverged" if row["n_diverged"] else f"{row['auc_mean']:.1f}"
-                lines.append(
-                    f"| {env_id} | {algo} | {config_label(row['config'])} | {row['seeds']} | {row['n_diverged']} | "
-                    f"{mean_auc} |"
-                )
+        for method in args.methods:
+            by: dict[str, list[dict[str, Any]]] = {}
+            for r in runs:
+                if r["env"] == env_id and r["method"] == method and r["seed"] in args.select_seeds:
+                    by.setdefault(json.dumps(sorted(r["config"].items())), []).append(r)
+            scored = [
+                (statistics.mean(r["auc"] for r in rs) if all(not r["diverged"] for r in rs) else -np.inf, rs[0]["config"])
+                for rs in by.values()
+            ]
+            for score, config in sorted(scored, key=lambda x: -x[0]):
+                label = " ".join(f"{k}={v:g}" for k, v in config.items())
+                lines.append(f"| {env_id} | {method} | {label} | {score:.1f} |")
+    for env_id in args.envs:
+        fig, ax = plt.subplots(figsize=(5.5, 4), dpi=110)
+        for row in (r for r in rows if r["env"] == env_id):
+            rs = [r for r in row["runs"] if not r["diverged"]]
+            if not rs:
+                continue
+            x = np.array([p[0] for p in rs[0]["curve"]])
+            ys = np.array([[p[1] for p in r["curve"]] for r in rs])
+            mean = ys.mean(0)
+            half = 1.96 * ys.std(0, ddof=1) / np.sqrt(len(rs)) if len(rs) > 1 else np.zeros_like(mean)
+            (line,) = ax.plot(x, mean, label=f"{row['method']} ({len(rs)} runs)")
+            ax.fill_between(x, mean - half, mean + half, color=line.get_color(), alpha=0.2)
+        ax.set_title(f"{env_id}: test return of the mean policy (95% CI)", fontsize=8)
+        ax.set_xlabel("training steps")
+        ax.set_ylabel("return per episode (<= 5000 steps)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(Path(args.out_dir) / f"{args.name}_{env_id.replace('/', '_')}.png")
+        plt.close(fig)
     return lines
 
 
-def run_jobs(jobs: list[Job], jsonl: Path, workers: int) -> None:
-    """Run ``jobs`` in ``workers`` processes, appending each record to ``jsonl`` as it finishes."""
-    print(f"{len(jobs)} jobs to run", flush=True)
-    if not jobs:
-        return
-    with ProcessPoolExecutor(workers) as pool:
-        for future in as_completed([pool.submit(run_job, *job) for job in jobs]):
-            record = future.result()
-            append_record(jsonl, record)
-            print(
-                f"{record['policy']} {record['env']} {config_label(record['config'])} seed {record['seed']}: "
-                f"final {_fmt(record['final_return'])}, {record['wall_s']:.0f} s",
-                flush=True,
-            )
-
-
-def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    """Command-line flags (``argv`` defaults to ``sys.argv[1:]``)."""
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--envs", nargs="+", default=["MountainCarContinuous-v0", "Pendulum-v1", "sb3_pfpn/PuddleWorld-v0"])
-    parser.add_argument("--algos", nargs="+", default=list(ALGOS), choices=ALGOS)
-    parser.add_argument("--seeds", "--select-seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4], help="grid seeds")
-    parser.add_argument("--report-seeds", nargs="+", type=int, help="rerun the best config on these and report them")
-    parser.add_argument("--alpha-theta", nargs="+", type=float, default=[DEFAULT_CONFIG["copdac_q"]["alpha_theta"]])
-    parser.add_argument("--alpha-w", nargs="+", type=float, default=[DEFAULT_CONFIG["copdac_q"]["alpha_w"]])
-    parser.add_argument("--alpha-v", nargs="+", type=float, help="COPDAC-Q baseline step sizes (default: = alpha_w)")
-    parser.add_argument(
-        "--noise-std",
-        nargs="+",
-        type=float,
-        default=[DEFAULT_CONFIG["copdac_q"]["noise_std"]],
-        help="COPDAC-Q behaviour noise std, as a fraction of the half-range",
-    )
-    parser.add_argument("--a2c-lr", nargs="+", type=float, default=[DEFAULT_CONFIG["a2c"]["learning_rate"]])
-    parser.add_argument("--timesteps", type=int, default=50_000)
-    parser.add_argument("--eval-freq", type=int, default=5_000)
-    parser.add_argument("--eval-episodes", type=int, default=5)
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--out-dir", default="benchmarks/results")
-    return parser.parse_args(argv)
-
-
 def main(argv: list[str] | None = None) -> None:
-    """Run the missing grid jobs (then the best configs on ``--report-seeds``), rebuild the table and the plots."""
-    args = parse_args(argv)
-    out = Path(args.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    jsonl = out / "dpg_tasks.jsonl"
-    protocol = (args.timesteps, args.eval_freq, args.eval_episodes)
+    """Run the missing jobs of both phases, then rebuild the table and figures."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--envs", nargs="+", default=list(ENVS))
+    parser.add_argument("--methods", nargs="+", default=["copdac_q", "sac", "offpac"])
+    parser.add_argument("--steps", type=int, default=30_000)
+    parser.add_argument("--eval-every", type=int, default=3_000)
+    parser.add_argument("--eval-episodes", type=int, default=1)
+    parser.add_argument("--max-episode-steps", type=int, default=5000, help="episode cut (the paper: 5000)")
+    parser.add_argument("--select-seeds", nargs="+", type=int, default=[100, 101])
+    parser.add_argument("--report-seeds", nargs="+", type=int, default=list(range(10)))
+    parser.add_argument("--grid", default=None, help="JSON {method: [config, ...]} replacing the default grid")
+    parser.add_argument("--out-dir", default="benchmarks/results")
+    parser.add_argument("--name", default="dpg_paper_tasks")
+    args = parser.parse_args(argv)
+    grid = json.loads(args.grid) if args.grid else default_grid()
+    jsonl = Path(args.out_dir) / f"{args.name}.jsonl"
+    runs = [
+        r
+        for r in (load_records(jsonl) if jsonl.exists() else [])
+        if r["steps"] == args.steps and r.get("max_episode_steps", 5000) == args.max_episode_steps
+    ]
+    done = {job_key(r["method"], r["env"], r["config"], r["seed"], args) for r in runs if r["eval_every"] == args.eval_every}
 
-    def missing(jobs: list[Job]) -> list[Job]:
-        done = {record_key(r) for r in load_records(jsonl)}
-        return [job for job in jobs if job_key(*job) not in done]
+    def run(method: str, env_id: str, config: dict[str, float], seed: int) -> None:
+        if job_key(method, env_id, config, seed, args) in done:
+            return
+        record = run_job(method, env_id, config, seed, args.steps, args.eval_every, args.eval_episodes, args.max_episode_steps)
+        record["machine"] = machine_info()
+        append_record(jsonl, record)
+        runs.append(record)
+        print(f"{method} {env_id} {config} seed {seed}: auc {record['auc']} ({record['wall_s']:.0f}s)", flush=True)
 
-    cells = [(a, e) for e in args.envs for a in args.algos]
-    run_jobs(
-        missing([(a, e, c, s, *protocol) for a, e in cells for c in grid(a, args) for s in args.seeds]), jsonl, args.workers
-    )
-
-    def current() -> list[dict[str, Any]]:
-        return [r for r in load_records(jsonl) if (r["timesteps"], r["eval_freq"], r["eval_episodes"]) == protocol]
-
-    report = args.report_seeds or args.seeds
-    if args.report_seeds:
-        runs = current()
-        best = [(a, e, best_runs(runs, e, a, args.seeds, report)[0]) for a, e in cells]
-        jobs = [(a, e, b["config"], s, *protocol) for a, e, b in best if b is not None for s in report]
-        run_jobs(missing(jobs), jsonl, args.workers)
-    runs = current()
     for env_id in args.envs:
-        shown, labels = [], []
-        for algo in args.algos:
-            best, rs = best_runs(runs, env_id, algo, args.seeds, report)
-            if best is not None:
-                labels.append(f"{algo} {config_label(best['config'])}")
-                shown += [dict(r, policy=labels[-1]) for r in rs if not r["diverged"]]
-        plot(out / f"dpg_tasks_{env_id.replace('/', '_')}.png", "COPDAC-Q vs A2C", env_id, shown, labels)
-    lines = table(args, runs)
-    (out / "dpg_tasks.md").write_text("\n".join([*lines, ""]), encoding="utf-8")
+        for method in args.methods:
+            for config in grid[method]:
+                for seed in args.select_seeds:
+                    run(method, env_id, config, seed)
+    for env_id in args.envs:
+        for method in args.methods:
+            config = best_config(runs, env_id, method, args.select_seeds)
+            for seed in args.report_seeds if config else []:
+                run(method, env_id, config, seed)
+    lines = report(args, runs)
+    (Path(args.out_dir) / f"{args.name}.md").write_text("\n".join([*lines, ""]), encoding="utf-8")
     print("\n".join(lines))
 
 

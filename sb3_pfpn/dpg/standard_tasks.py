@@ -1,0 +1,144 @@
+"""The DPG paper's section 5.2 protocol: COPDAC-Q vs SAC vs OffPAC on tile-coded linear features.
+
+Each job trains one :mod:`sb3_pfpn.dpg.baselines` learner (the package's COPDAC-Q twin, SAC,
+OffPAC) on one task with periodic tests of the mean policy; episodes are cut at 5000 steps,
+gamma is 0.99 (0.999 for the puddle world), the stochastic policies' std starts at half the
+legal range. Step sizes: each method's grid is run on the selection seeds, the best config (mean
+AUC of the test curve) is rerun on separate report seeds. :func:`best_config` and
+:func:`summary_rows` implement that rule; ``scripts/dpg_standard_tasks.py`` is the command line.
+"""
+
+from __future__ import annotations
+
+import itertools
+import statistics
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import sb3_pfpn.envs  # noqa: F401  (registers the puddle world)
+from sb3_pfpn.dpg.baselines import LEARNERS, TileIndices, run_learner
+
+__all__ = ["ENVS", "GAMMA", "TILES", "auc", "best_config", "default_grid", "run_job", "summary_rows"]
+
+ENVS = ("MountainCarContinuous-v0", "Pendulum-v1", "sb3_pfpn/PuddleWorld-v0")
+GAMMA = {"sb3_pfpn/PuddleWorld-v0": 0.999}
+#: Tile coding of every task (the paper does not give its tilings).
+TILES = {"n_tilings": 8, "n_tiles": 6}
+
+
+#: SAC's and OffPAC's (alpha_theta, alpha_v) grid; alpha_sigma = alpha_theta.
+STOCHASTIC_GRID = ([1e-3, 1e-2, 1e-1], [1e-1, 1.0])
+
+
+def default_grid() -> dict[str, list[dict[str, float]]]:
+    """Each method's step-size grid (the paper sweeps step sizes; it does not give its grids)."""
+    return {
+        "copdac_q": [
+            {"alpha_theta": at, "alpha_w": aw, "alpha_v": aw, "sigma_beta": 0.5}
+            for at, aw in itertools.product([1e-2, 1e-1], [1e-1, 1.0])
+        ],
+        "sac": [{"alpha_theta": at, "alpha_v": av} for at, av in itertools.product(*STOCHASTIC_GRID)],
+        "offpac": [{"alpha_theta": at, "alpha_v": av, "sigma_beta": 0.5} for at, av in itertools.product(*STOCHASTIC_GRID)],
+    }
+
+
+def auc(curve: list[list[float]]) -> float:
+    """Mean test return over the curve's points (the selection criterion)."""
+    return float(np.mean([r for _, r in curve]))
+
+
+def run_job(
+    method: str,
+    env_id: str,
+    config: dict[str, float],
+    seed: int,
+    steps: int,
+    eval_every: int,
+    eval_episodes: int,
+    max_episode_steps: int = 5000,
+) -> dict[str, Any]:
+    """One training run; the record (curve, AUC, final test return, divergence, wall time).
+
+    :param method: ``"copdac_q"``, ``"sac"`` or ``"offpac"``
+    :param env_id: gymnasium id
+    :param config: the learner's step sizes (and ``sigma_beta``)
+    :param seed: run seed (noise and env)
+    :param steps: training steps
+    :param eval_every: steps between tests of the mean policy
+    :param eval_episodes: episodes per test
+    :param max_episode_steps: episode cut (the paper: 5000)
+    """
+    env = gym.make(env_id)
+    features = TileIndices(env.observation_space, **TILES)
+    learner = LEARNERS[method](features, env.action_space.low, env.action_space.high, GAMMA.get(env_id, 0.99), seed, **config)
+    result = run_learner(learner, env_id, steps, seed, eval_every, eval_episodes, max_episode_steps)
+    curve = result["curve"]
+    diverged = result["diverged"]
+    return {
+        "method": method,
+        "env": env_id,
+        "config": config,
+        "seed": seed,
+        "steps": steps,
+        "eval_every": eval_every,
+        "eval_episodes": eval_episodes,
+        "curve": curve,
+        "diverged": diverged,
+        "auc": None if diverged else auc(curve),
+        "final_return": None if diverged else curve[-1][1],
+        "episodes": result["episodes"],
+        "wall_s": result["wall_s"],
+        "tiles": TILES,
+        "max_episode_steps": max_episode_steps,
+    }
+
+
+def _config_key(config: dict[str, float]) -> tuple:
+    return tuple(sorted(config.items()))
+
+
+def best_config(runs: list[dict[str, Any]], env_id: str, method: str, seeds: list[int]) -> dict[str, float] | None:
+    """The config of (env, method) with the best mean AUC over ``seeds`` (a diverged seed ranks it last).
+
+    Only configs run on every seed of ``seeds`` compete; None when there is none.
+    """
+    by: dict[tuple, list[dict[str, Any]]] = {}
+    for r in runs:
+        if r["env"] == env_id and r["method"] == method and r["seed"] in seeds:
+            by.setdefault(_config_key(r["config"]), []).append(r)
+    scored = []
+    for rs in by.values():
+        if {r["seed"] for r in rs} >= set(seeds):
+            diverged = any(r["diverged"] for r in rs)
+            score = -float("inf") if diverged else statistics.mean(r["auc"] for r in rs)
+            scored.append((not diverged, score, rs[0]["config"]))
+    if not scored:
+        return None
+    return max(scored, key=lambda x: (x[0], x[1]))[2]
+
+
+def summary_rows(
+    runs: list[dict[str, Any]], envs: list[str], methods: list[str], select: list[int], report: list[int]
+) -> list[dict[str, Any]]:
+    """Per (env, method): the config selected on ``select`` and its runs on ``report``."""
+    rows = []
+    for env_id in envs:
+        for method in methods:
+            config = best_config(runs, env_id, method, select)
+            if config is None:
+                continue
+            rs = sorted(
+                (
+                    r
+                    for r in runs
+                    if r["env"] == env_id
+                    and r["method"] == method
+                    and r["seed"] in report
+                    and _config_key(r["config"]) == _config_key(config)
+                ),
+                key=lambda r: r["seed"],
+            )
+            rows.append({"env": env_id, "method": method, "config": config, "runs": rs})
+    return rows
