@@ -153,6 +153,8 @@ class _Driver:
         self.attempts: dict[str, int] = {}
         self.failed: list[str] = []
         self.duplicates = 0
+        self.submitted: dict[str, float] = {}
+        self.latency: dict[str, float] = {}
 
     def handle(self, job: Job, outcome: Outcome) -> bool:
         """Record one attempt's outcome; return whether to try the job again."""
@@ -164,6 +166,7 @@ class _Driver:
             if outcome.get("record") is not None:
                 append_record(self.results, outcome["record"])
             self.done.add(job.key)
+            self.latency[job.key] = time.perf_counter() - self.submitted[job.key]
             self.progress.done += 1
             self.progress.finished(job.key, "ok", final=True)
             return False
@@ -206,6 +209,7 @@ def _drive(
             job = pending.popleft()
             if job.key in driver.done:
                 continue
+            driver.submitted[job.key] = time.perf_counter()
             in_flight[submit(job)] = job
             driver.progress.started()
         for handle, outcome in wait(list(in_flight)):
@@ -280,13 +284,18 @@ def _run_ray(
         kwargs: dict[str, Any] = {"runtime_env": runtime_env}
         if address:
             kwargs["address"] = address
-        if not address and not os.environ.get("RAY_ADDRESS"):  # an embedded local instance
-            kwargs["include_dashboard"] = False
+        embedded = not address and not os.environ.get("RAY_ADDRESS")  # a local instance of this driver
+        if embedded:  # "local": a new instance, even where `ray start` runs on this machine
+            kwargs["address"], kwargs["include_dashboard"] = "local", False
             if workers:
                 kwargs["num_cpus"] = math.ceil(workers * cpus_per_job)
         if not (address or "").startswith("ray://"):
             kwargs["log_to_driver"] = False  # the bar stays readable; errors come back with the outcome
         ray.init(**kwargs)
+        gpus = ray.cluster_resources().get("GPU", 0.0)
+        if embedded and gpus_per_job > gpus:  # an embedded instance never grows
+            ray.shutdown()
+            raise ValueError(f"gpus_per_job={gpus_per_job} but this machine's Ray instance has {gpus:g} GPU(s)")
     task = ray.remote(attempt_job).options(
         num_cpus=cpus_per_job, num_gpus=gpus_per_job, max_retries=SYSTEM_RETRIES, retry_exceptions=False, name="sb3_pfpn_job"
     )
@@ -351,6 +360,7 @@ def run_grid(
     tensorboard_log: str | None = None,
     log_dir: str | Path | None = None,
     progress: bool | None = None,
+    latency: dict[str, float] | None = None,
 ) -> list[str]:
     """Run the jobs not yet in ``results`` on an engine.
 
@@ -370,6 +380,8 @@ def run_grid(
     :param tensorboard_log: passed to every job
     :param log_dir: local only: job output in ``<log_dir>/<key>.log`` (default: ``logs`` next to ``results``)
     :param progress: show the tqdm bar (None: only on a terminal)
+    :param latency: if given, filled with key -> seconds from the job's (last) submission to its
+        record on the driver (what the engine's overhead is measured from)
     :return: the keys of the jobs that failed every attempt
     """
     if engine not in ENGINES:
@@ -400,4 +412,6 @@ def run_grid(
             _run_ray(todo, driver, workers, cpus_per_job, gpus_per_job, address, runtime_env, options)
     finally:
         bar.close()
+        if latency is not None:
+            latency.update(driver.latency)
     return driver.failed
