@@ -182,8 +182,8 @@ def _mixture(policy: BasePolicy, obs: np.ndarray | dict[str, np.ndarray]) -> Par
     obs_tensor, _ = policy.obs_to_tensor(obs)
     _, squashed = actor_particle_head(policy)
     if squashed:
-        return policy.actor.get_mixture(obs_tensor)  # type: ignore[union-attr]
-    return policy.get_distribution(obs_tensor).distribution  # type: ignore[attr-defined]
+        return policy.actor.get_mixture(obs_tensor)  # type: ignore[union-attr, operator]
+    return policy.get_distribution(obs_tensor).distribution  # type: ignore[operator]
 
 
 def mean_weights(policy: BasePolicy, states: np.ndarray | dict[str, np.ndarray], batch_size: int = 1024) -> np.ndarray:
@@ -314,7 +314,7 @@ def collect_states(
         th.manual_seed(seed)
         for _ in range(n_steps):
             seen.append(obs)
-            mixture = _mixture(policy, obs)
+            mixture = _mixture(policy, obs)  # type: ignore[arg-type]  # VecEnv observations are never tuples here
             action = (mixture.mode if deterministic else mixture.sample()).cpu().numpy()
             obs, _, _, _ = env.step(_env_action(policy, action, squashed))
     if isinstance(seen[0], dict):
@@ -331,9 +331,7 @@ def fresh_policy(model: BaseAlgorithm, seed: int = 0) -> BasePolicy:
     """
     with th.random.fork_rng(devices=[]):
         th.manual_seed(seed)
-        policy = model.policy_class(  # type: ignore[operator]
-            model.observation_space, model.action_space, model.lr_schedule, **model.policy_kwargs
-        )
+        policy = model.policy_class(model.observation_space, model.action_space, model.lr_schedule, **model.policy_kwargs)
     policy = policy.to(model.device)
     policy.set_training_mode(False)
     return policy

@@ -96,11 +96,11 @@ def _register_contrib() -> None:
 
 def register() -> None:
     """Add the PFPN aliases to every supported algorithm (idempotent)."""
-    for algo in (PPO, A2C):
-        add_policy_aliases(algo, ON_POLICY_ALIASES)
-        add_policy_aliases(algo, DISCRETIZED_ALIASES)
+    for on_policy in (PPO, A2C):
+        add_policy_aliases(on_policy, ON_POLICY_ALIASES)
+        add_policy_aliases(on_policy, DISCRETIZED_ALIASES)
     add_policy_aliases(SAC, SAC_ALIASES)
-    for algo in (TD3, DDPG):
-        add_policy_aliases(algo, TD3_ALIASES)
+    for deterministic in (TD3, DDPG):
+        add_policy_aliases(deterministic, TD3_ALIASES)
     if contrib_available():
         _register_contrib()

@@ -23,6 +23,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_pfpn.common.callbacks import PFPNLoggerCallback
+from sb3_pfpn.common.particle_head import ParticleHead
 
 __all__ = ["TrainSummary", "train_and_evaluate"]
 
@@ -123,6 +124,7 @@ def train_and_evaluate(
         model, eval_env, n_eval_episodes=eval_episodes, deterministic=True, return_episode_rewards=True
     )
     head = model.policy.action_net
+    assert isinstance(head, ParticleHead)
     summary = TrainSummary(
         env_id=env_id,
         timesteps=timesteps,

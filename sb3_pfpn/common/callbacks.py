@@ -15,7 +15,7 @@ def find_particle_heads(module: object) -> list[ParticleHead]:
     """Every :class:`ParticleHead` inside a policy (an empty list for non-PFPN policies)."""
     if not hasattr(module, "modules"):
         return []
-    return [m for m in module.modules() if isinstance(m, ParticleHead)]  # type: ignore[union-attr]
+    return [m for m in module.modules() if isinstance(m, ParticleHead)]
 
 
 class PFPNLoggerCallback(BaseCallback):

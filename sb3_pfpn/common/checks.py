@@ -48,10 +48,10 @@ def check_box_space(
     if action_range is not None:
 
         def bound(value: float | Sequence[float]) -> np.ndarray:
-            value = np.asarray(value, dtype=np.float64)
-            if value.shape == shape:  # given in the Box's own shape
-                return value.reshape(m).copy()
-            return np.broadcast_to(value, (m,)).copy()
+            array = np.asarray(value, dtype=np.float64)
+            if array.shape == shape:  # given in the Box's own shape
+                return array.reshape(m).copy()
+            return np.broadcast_to(array, (m,)).copy()
 
         try:
             low, high = bound(action_range[0]), bound(action_range[1])

@@ -81,7 +81,7 @@ class DiscretizedDistribution(MultiCategoricalDistribution):
         """The logits layer: ``(B, latent_dim) -> (B, m * n_bins)``."""
         return nn.Linear(latent_dim, self.action_dim * self.n_bins)
 
-    def proba_distribution(self, action_logits: th.Tensor) -> DiscretizedDistribution:  # type: ignore[override]
+    def proba_distribution(self, action_logits: th.Tensor) -> DiscretizedDistribution:
         """Set the logits ``(B, m * n_bins)``."""
         if self._low.device != action_logits.device:
             device = action_logits.device
@@ -177,7 +177,7 @@ class DiscretizedOnPolicyMixin:
         return uniform_bins(self._bin_low, self._bin_high, self.n_bins)
 
 
-class DiscretizedActorCriticPolicy(DiscretizedOnPolicyMixin, ActorCriticPolicy):
+class DiscretizedActorCriticPolicy(DiscretizedOnPolicyMixin, ActorCriticPolicy):  # type: ignore[misc]  # action_dist narrowed
     """Actor-critic policy (PPO, A2C) acting on fixed uniform bins per dimension (the DISCRETE baseline).
 
     See :class:`DiscretizedOnPolicyMixin` for the arguments.

@@ -71,6 +71,12 @@ class TileCoding(BaseFeaturesExtractor):
     :param normalize: divide by ``n_tilings`` so the features sum to 1
     """
 
+    low: th.Tensor
+    width: th.Tensor
+    offsets: th.Tensor
+    strides: th.Tensor
+    base: th.Tensor
+
     def __init__(
         self,
         observation_space: gym.Space,
@@ -119,6 +125,9 @@ class RBFFeatures(BaseFeaturesExtractor):
     :param high: upper bounds of the grid (default: the space's)
     :param normalize: divide by the sum of the features
     """
+
+    centers: th.Tensor
+    scale: th.Tensor
 
     def __init__(
         self,

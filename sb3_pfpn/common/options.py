@@ -107,7 +107,7 @@ def split_policy_kwargs(
     :param extra: further names the policy itself accepts
     :return: the options and the remaining keyword arguments
     """
-    parent_names = set(inspect.signature(parent.__init__).parameters) - _POSITIONAL - GAUSSIAN_ONLY_KWARGS
+    parent_names = set(inspect.signature(parent.__init__).parameters) - _POSITIONAL - GAUSSIAN_ONLY_KWARGS  # type: ignore[misc]
     known = parent_names | set(ParticleOptions.names()) | set(extra)
     gaussian = sorted(GAUSSIAN_ONLY_KWARGS & set(kwargs))
     if gaussian:  # named as such: a close-match hint ("log_std_init" -> "ortho_init") would mislead

@@ -14,11 +14,11 @@ from sb3_pfpn.common.off_policy import PFPNOffPolicyMixin, PFPNSquashedActorMixi
 __all__ = ["PFPNCrossQActor", "PFPNCrossQPolicy"]
 
 
-class PFPNCrossQActor(PFPNSquashedActorMixin, Actor):
+class PFPNCrossQActor(PFPNSquashedActorMixin, Actor):  # type: ignore[misc]  # action_dist, latent_pi narrowed
     """CrossQ actor with a tanh-squashed particle mixture (see :class:`PFPNSquashedActorMixin`)."""
 
 
-class PFPNCrossQPolicy(PFPNOffPolicyMixin, CrossQPolicy):
+class PFPNCrossQPolicy(PFPNOffPolicyMixin, CrossQPolicy):  # type: ignore[misc]  # make_actor returns the PFPN actor
     """CrossQ policy whose actor is a PFPN (see :class:`~sb3_pfpn.common.off_policy.PFPNOffPolicyMixin`)."""
 
     sb3_policy = CrossQPolicy

@@ -150,10 +150,10 @@ def _parts(policy: BasePolicy) -> tuple[nn.Module, nn.Module, nn.Module]:
     from sb3_pfpn.dpg.policies import DPGPolicy
 
     if isinstance(policy, DPGPolicy):  # DPG's actor: preprocessing + extractor + MLP in one module
-        actor = policy.actor
-        return copy.deepcopy(actor.features_extractor), nn.Identity(), copy.deepcopy(actor.head)
+        dpg_actor = policy.actor
+        return copy.deepcopy(dpg_actor.features_extractor), nn.Identity(), copy.deepcopy(dpg_actor.head)
     if isinstance(policy, ActorCriticPolicy):  # PPO, A2C, TRPO (PFPN, DISCRETE is refused below, Gaussian)
-        extractor = policy.features_extractor if policy.share_features_extractor else policy.pi_features_extractor
+        pi_extractor = policy.features_extractor if policy.share_features_extractor else policy.pi_features_extractor
         net = policy.action_net
         if isinstance(net, ParticleHead):
             head: nn.Module = ParticleArgmax(net, squash=False)
@@ -164,11 +164,11 @@ def _parts(policy: BasePolicy) -> tuple[nn.Module, nn.Module, nn.Module]:
                 f"Exporting {type(policy).__name__} with a {type(policy.action_dist).__name__} is not supported: "
                 "sb3_pfpn.export handles PFPN and diagonal-Gaussian actors on Box action spaces."
             )
-        return copy.deepcopy(extractor), copy.deepcopy(policy.mlp_extractor.policy_net), head
-    actor = getattr(policy, "actor", None)
+        return copy.deepcopy(pi_extractor), copy.deepcopy(policy.mlp_extractor.policy_net), head
+    actor: Any = getattr(policy, "actor", None)  # SB3's SAC/TD3 Actor or a PFPN actor (duck-typed below)
     if actor is None or not hasattr(actor, "features_extractor"):
         raise NotImplementedError(f"Exporting {type(policy).__name__} is not supported (no actor found).")
-    extractor = copy.deepcopy(actor.features_extractor)
+    extractor: nn.Module = copy.deepcopy(actor.features_extractor)
     if isinstance(getattr(actor, "head", None), ParticleHead):  # PFPN SAC/TQC/CrossQ and TD3/DDPG actors
         return extractor, copy.deepcopy(actor.latent_pi), ParticleArgmax(actor.head, squash=True)
     if hasattr(actor, "latent_pi") and isinstance(getattr(actor, "mu", None), nn.Linear):  # SB3 SAC/TQC Gaussian

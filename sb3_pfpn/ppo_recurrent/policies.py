@@ -10,7 +10,7 @@ from sb3_pfpn.common.policies import PFPNOnPolicyMixin
 __all__ = ["PFPNRecurrentActorCriticCnnPolicy", "PFPNRecurrentActorCriticPolicy", "PFPNRecurrentMultiInputActorCriticPolicy"]
 
 
-class PFPNRecurrentActorCriticPolicy(PFPNOnPolicyMixin, RecurrentActorCriticPolicy):
+class PFPNRecurrentActorCriticPolicy(PFPNOnPolicyMixin, RecurrentActorCriticPolicy):  # type: ignore[misc]  # action_net, action_dist narrowed
     """LSTM actor-critic whose actor head is a PFPN (see :class:`~sb3_pfpn.common.policies.PFPNOnPolicyMixin`).
 
     SB3-contrib builds the LSTMs after ``_build`` and then recreates the optimizer over all

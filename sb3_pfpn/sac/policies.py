@@ -10,11 +10,11 @@ from sb3_pfpn.common.off_policy import PFPNOffPolicyMixin, PFPNSquashedActorMixi
 __all__ = ["PFPNSACActor", "PFPNSACCnnPolicy", "PFPNSACMultiInputPolicy", "PFPNSACPolicy"]
 
 
-class PFPNSACActor(PFPNSquashedActorMixin, Actor):
+class PFPNSACActor(PFPNSquashedActorMixin, Actor):  # type: ignore[misc]  # action_dist, latent_pi narrowed
     """SAC actor with a tanh-squashed particle mixture (see :class:`PFPNSquashedActorMixin`)."""
 
 
-class PFPNSACPolicy(PFPNOffPolicyMixin, SACPolicy):
+class PFPNSACPolicy(PFPNOffPolicyMixin, SACPolicy):  # type: ignore[misc]  # make_actor returns the PFPN actor
     """SAC policy whose actor is a PFPN (see :class:`~sb3_pfpn.common.off_policy.PFPNOffPolicyMixin`)."""
 
     sb3_policy = SACPolicy

@@ -14,7 +14,7 @@ class PFPNTD3Actor(PFPNDeterministicActorMixin, Actor):
     """TD3/DDPG actor: the highest-weight squashed particle (see :class:`PFPNDeterministicActorMixin`)."""
 
 
-class PFPNTD3Policy(PFPNOffPolicyMixin, TD3Policy):
+class PFPNTD3Policy(PFPNOffPolicyMixin, TD3Policy):  # type: ignore[misc]  # make_actor returns the PFPN actor
     """TD3/DDPG policy whose actor is a PFPN (see :class:`~sb3_pfpn.common.off_policy.PFPNOffPolicyMixin`)."""
 
     sb3_policy = TD3Policy

@@ -10,11 +10,11 @@ from sb3_pfpn.common.off_policy import PFPNOffPolicyMixin, PFPNSquashedActorMixi
 __all__ = ["PFPNTQCActor", "PFPNTQCCnnPolicy", "PFPNTQCMultiInputPolicy", "PFPNTQCPolicy"]
 
 
-class PFPNTQCActor(PFPNSquashedActorMixin, Actor):
+class PFPNTQCActor(PFPNSquashedActorMixin, Actor):  # type: ignore[misc]  # action_dist, latent_pi narrowed
     """TQC actor with a tanh-squashed particle mixture (see :class:`PFPNSquashedActorMixin`)."""
 
 
-class PFPNTQCPolicy(PFPNOffPolicyMixin, TQCPolicy):
+class PFPNTQCPolicy(PFPNOffPolicyMixin, TQCPolicy):  # type: ignore[misc]  # make_actor returns the PFPN actor
     """TQC policy whose actor is a PFPN (see :class:`~sb3_pfpn.common.off_policy.PFPNOffPolicyMixin`)."""
 
     sb3_policy = TQCPolicy

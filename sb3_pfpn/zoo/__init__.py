@@ -113,4 +113,4 @@ def add_dpg_to_zoo() -> None:
 
     ALGOS.setdefault("dpg", DPG)
     HYPERPARAMS_SAMPLER.setdefault("dpg", sample_dpg_params)
-    HYPERPARAMS_CONVERTER.setdefault("dpg", convert_dpg_params)
+    HYPERPARAMS_CONVERTER.setdefault("dpg", convert_dpg_params)  # type: ignore[arg-type]  # typed after its first entry

@@ -98,7 +98,7 @@ def accepted_names(cls: type) -> set[str]:
     for klass in cls.__mro__:
         if "__init__" not in vars(klass):
             continue
-        parameters = inspect.signature(klass.__init__).parameters.values()
+        parameters = inspect.signature(klass.__init__).parameters.values()  # type: ignore[misc]
         names |= {p.name for p in parameters if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)}
         if not any(p.kind is p.VAR_KEYWORD for p in parameters):
             break
@@ -324,6 +324,7 @@ def eval_policy_kwargs(policy_kwargs: str | dict[str, Any] | None) -> dict[str, 
 
 def _check_policy_kwargs(policy_class: type[BasePolicy], policy_kwargs: dict[str, Any]) -> None:
     owner = policy_class.__name__
+    parent: type[BasePolicy]
     if issubclass(policy_class, PFPNOnPolicyMixin):
         extra: tuple[str, ...] = ("action_range",)
         parent = policy_class.sb3_policy
