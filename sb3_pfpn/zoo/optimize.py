@@ -5,11 +5,19 @@ and turns a stored trial's params back into hyperparameters with ``HYPERPARAMS_C
 (``--trial-id``). :func:`add_pfpn_search` wraps both entries of one algorithm, so the zoo's
 own search space is kept and the PFPN knobs are searched alongside it; the zoo's code is not
 touched. :func:`sample_dpg_params` is the search space of ``dpg``.
+
+Several processes, on one machine or many, share a study through the zoo's ``--storage``: a
+path ending in ``.log`` is an Optuna journal file (one file system), anything else an Optuna RDB
+URL (``sqlite:///study.db`` on one machine, ``postgresql://user:password@host/db`` across
+machines). :func:`check_study_args` checks ``--storage``, ``--study-name`` and ``--trial-id``
+before the zoo starts.
 """
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Callable
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from sb3_pfpn.common.off_policy import PFPNOffPolicyMixin
@@ -23,8 +31,10 @@ __all__ = [
     "PFPN_PARAMS",
     "RESAMPLE_INTERVAL_GRID",
     "add_pfpn_search",
+    "check_study_args",
     "convert_dpg_params",
     "convert_pfpn_params",
+    "open_storage",
     "pfpn_converter",
     "pfpn_sampler",
     "sample_dpg_params",
@@ -190,3 +200,80 @@ def convert_dpg_params(params: dict[str, Any]) -> dict[str, Any]:
     :return: a copy
     """
     return dict(params)
+
+
+def open_storage(storage: str) -> Any:
+    """The Optuna storage the zoo makes of ``--storage``: a journal file for ``*.log``, else an RDB URL.
+
+    A SQLite file's folder is created, as the zoo creates a journal file's.
+
+    :param storage: the ``--storage`` value
+    :return: an ``optuna.storages.BaseStorage``
+    :raises ValueError: for a value that is neither, or an RDB whose driver is not installed
+    """
+    import optuna
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import ArgumentError, NoSuchModuleError
+
+    if storage.endswith(".log"):
+        Path(storage).parent.mkdir(parents=True, exist_ok=True)
+        return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage))
+    hint = "use a journal file (a path ending in .log) or an RDB URL such as sqlite:///study.db or postgresql://user:password@host/db"
+    try:
+        url = make_url(storage)
+        url.get_dialect()
+    except ArgumentError:
+        raise ValueError(f"--storage {storage!r} is neither a journal file nor a database URL; {hint}") from None
+    except (NoSuchModuleError, ImportError) as error:
+        raise ValueError(
+            f"--storage {storage!r}: the database driver is not installed ({error}); "
+            "for PostgreSQL: pip install psycopg2-binary"
+        ) from None
+    if url.get_backend_name() == "sqlite" and url.database not in (None, "", ":memory:"):
+        Path(url.database).parent.mkdir(parents=True, exist_ok=True)
+    try:
+        return optuna.storages.RDBStorage(storage)
+    except Exception as error:  # a missing driver module, or a server that cannot be reached
+        hint = " (for PostgreSQL: pip install psycopg2-binary)" if url.get_backend_name() == "postgresql" else ""
+        raise ValueError(f"--storage {storage!r} cannot be opened: {str(error).splitlines()[0]}{hint}") from None
+
+
+def check_study_args(argv: list[str]) -> None:
+    """Check the zoo's ``--storage``, ``--study-name`` and ``--trial-id`` before it starts.
+
+    ``--trial-id`` must name a trial of the study (rl_zoo3 indexes ``study.trials`` and would stop
+    with a bare ``IndexError``) and cannot be 0 (rl_zoo3 tests the id for truth and would train
+    with the YAML's hyperparameters instead); it needs ``--storage`` and ``--study-name``.
+
+    :param argv: the command-line arguments of the zoo's train script
+    :raises ValueError: naming the problem and the fix
+    """
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--storage", type=str, default=None)
+    parser.add_argument("--study-name", type=str, default=None)
+    parser.add_argument("--trial-id", type=int, default=None)
+    args = parser.parse_known_args(argv)[0]
+    if args.trial_id is None:
+        if args.storage is not None:
+            open_storage(args.storage)
+        return
+    if args.storage is None or args.study_name is None:
+        raise ValueError("--trial-id needs the --storage and --study-name of the study that holds the trial")
+    if args.trial_id == 0:
+        raise ValueError(
+            "--trial-id 0 would be ignored: rl_zoo3 loads a trial only for a non-zero id; "
+            "pass trial 0's hyperparameters with -params instead"
+        )
+    import optuna
+
+    try:
+        study = optuna.load_study(study_name=args.study_name, storage=open_storage(args.storage))
+    except KeyError:
+        names = optuna.get_all_study_names(storage=open_storage(args.storage))
+        raise ValueError(f"--study-name {args.study_name!r} is not in {args.storage} (its studies: {names})") from None
+    n_trials = len(study.trials)
+    if not 0 <= args.trial_id < n_trials:
+        ids = f"ids 0 to {n_trials - 1}" if n_trials else "no trials yet"
+        raise ValueError(
+            f"--trial-id {args.trial_id}: study {args.study_name!r} in {args.storage} has {n_trials} trials ({ids})"
+        )

@@ -100,7 +100,7 @@ def prepare_zoo_train(argv: list[str]) -> dict[str, Any]:
         load_hyperparams,
         resolve_policy,
     )
-    from sb3_pfpn.zoo.optimize import add_pfpn_search
+    from sb3_pfpn.zoo.optimize import add_pfpn_search, check_study_args
 
     add_dpg_to_zoo()
     args = parse_zoo_train_args(argv)
@@ -109,6 +109,7 @@ def prepare_zoo_train(argv: list[str]) -> dict[str, Any]:
     check_env_id(args.env)
     hyperparams = load_hyperparams(args.algo, args.env, args.conf_file, args.hyperparams)
     check_hyperparams(hyperparams, args.algo, args.env)
+    check_study_args(argv)  # --storage, --study-name, --trial-id
     if args.optimize_hyperparameters:
         from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
 
