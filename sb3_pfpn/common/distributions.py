@@ -37,18 +37,21 @@ class PFPNDistribution(Distribution):
         raise NotImplementedError("PFPN policies build their ParticleHead themselves.")
 
     def proba_distribution(
-        self: SelfPFPNDistribution, logits: th.Tensor, loc: th.Tensor, log_std: th.Tensor
+        self: SelfPFPNDistribution, logits: th.Tensor, loc: th.Tensor, log_std: th.Tensor, copy_particles: bool = True
     ) -> SelfPFPNDistribution:
         """Set the mixture.
 
         :param logits: ``(B, m, n)``
         :param loc: particle means ``(m, n)``
         :param log_std: particle log-stds ``(m, n)``
+        :param copy_particles: copy ``loc`` and ``log_std`` (Parameters), so that a kept distribution
+            (TRPO's old policy) does not follow later in-place or ``.data`` updates of the particles;
+            callers that use the distribution at once (acting, a loss) may skip the copies
         :return: self
         """
-        # ``loc`` and ``log_std`` are Parameters: clone them so that a kept distribution (TRPO's old policy) does not
-        # follow later in-place or ``.data`` updates of the particles. ``exp`` already copies.
-        self.distribution = ParticleMixture(logits, loc.clone(), log_std.exp(), squash=self.squash, log_scale=log_std.clone())
+        if copy_particles:  # ``exp`` already copies
+            loc, log_std = loc.clone(), log_std.clone()
+        self.distribution = ParticleMixture(logits, loc, log_std.exp(), squash=self.squash, log_scale=log_std)
         return self
 
     def log_prob(self, actions: th.Tensor) -> th.Tensor:

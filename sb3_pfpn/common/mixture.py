@@ -192,28 +192,34 @@ class ParticleMixture(Distribution):
         :param sample_shape: leading sample shape
         :return: indices, ``(*sample_shape, *batch, m)``
         """
-        with th.no_grad():
-            cdf = self.weights.detach().cumsum(dim=-1)
-            u = th.rand(th.Size(sample_shape) + cdf.shape[:-1] + (1,), dtype=cdf.dtype, device=cdf.device)
-            # the count of cdf values below u; clamp guards the float round-off of cdf[-1] < 1
-            return (cdf < u).sum(dim=-1).clamp_max(self.n_particles - 1)
+        return self._draw_indices(sample_shape).squeeze(-1)
+
+    def _draw_indices(self, sample_shape: th.Size) -> th.Tensor:
+        """Inverse-CDF particle indices, ``(*sample_shape, *batch, m, 1)`` (no gradient)."""
+        cdf = self.weights.detach().cumsum(dim=-1)
+        shape = th.Size(sample_shape) + cdf.shape[:-1] + (1,)
+        u = th.rand(shape, dtype=cdf.dtype, device=cdf.device)
+        if len(sample_shape):
+            cdf = cdf.expand(*shape[:-1], self.n_particles)
+        # the first index whose cdf reaches u; the clamp guards the float round-off of cdf[-1] < 1
+        return th.searchsorted(cdf.contiguous(), u).clamp_max_(self.n_particles - 1)
 
     def sample_pre_tanh(self, sample_shape: th.Size = _EMPTY) -> th.Tensor:
         """Draw the pre-tanh value: particle ``k ~ Cat(w)``, then ``mu_k + sigma_k * eps``.
+
+        Every particle gets a normal draw and the chosen one is kept: fewer (and cheaper) tensor
+        operations than gathering the chosen means and stds first, which is what the per-step
+        acting path pays for.
 
         :param sample_shape: leading sample shape
         :return: samples, ``(*sample_shape, *batch, m)``
         """
         with th.no_grad():
-            idx = self.sample_indices(sample_shape)
-            if self.loc.dim() == 2 and self.scale.dim() == 2:  # state-independent particles (m, n)
-                dims = th.arange(idx.shape[-1], device=idx.device)
-                loc, scale = self.loc[dims, idx], self.scale[dims, idx]
-            else:
-                shape = (*idx.shape, self.n_particles)
-                loc = self.loc.expand(shape).gather(-1, idx.unsqueeze(-1)).squeeze(-1)
-                scale = self.scale.expand(shape).gather(-1, idx.unsqueeze(-1)).squeeze(-1)
-            return th.addcmul(loc, scale, th.randn_like(loc))
+            idx = self._draw_indices(sample_shape)
+            shape = idx.shape[:-1] + (self.n_particles,)
+            eps = th.randn(shape, dtype=self.logits.dtype, device=self.logits.device)
+            x_all = th.addcmul(self.loc.detach(), self.scale.detach(), eps)
+            return x_all.gather(-1, idx).squeeze(-1)
 
     def sample(self, sample_shape: th.Size = _EMPTY) -> th.Tensor:
         """Draw actions, ``(*sample_shape, *batch, m)`` (``tanh``-ed when squashed)."""

@@ -57,7 +57,10 @@ class _ParticleActorMixin:
         """The squashed particle mixture for a batch of observations (``(B, m)`` events)."""
         features = self.extract_features(obs, self.features_extractor)  # type: ignore[attr-defined]
         logits = self.head(self.latent_pi(features))
-        mixture = self.action_dist.proba_distribution(logits, self.head.loc, self.head.log_std).distribution
+        # used at once (acting or a loss): no copies of the particles needed
+        mixture = self.action_dist.proba_distribution(
+            logits, self.head.loc, self.head.log_std, copy_particles=False
+        ).distribution
         self.head.observe(mixture)
         return mixture
 

@@ -527,8 +527,9 @@ def called_from_collection(policy: nn.Module, depth: int = 8) -> bool:
     for _ in range(depth):
         if frame is None:
             return False
-        if frame.f_code.co_name == "collect_rollouts":
-            algo = frame.f_locals.get("self")
+        code = frame.f_code
+        if code.co_name == "collect_rollouts" and code.co_argcount:
+            algo = frame.f_locals.get(code.co_varnames[0])  # the method's ``self``
             return getattr(algo, "policy", None) is policy or getattr(algo, "actor", None) is policy
         frame = frame.f_back
     return False

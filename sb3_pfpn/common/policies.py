@@ -127,7 +127,9 @@ class PFPNOnPolicyMixin:
     def _get_action_dist_from_latent(self, latent_pi: th.Tensor) -> PFPNDistribution:
         """The particle mixture for the actor latent ``(B, latent_dim_pi)``."""
         logits = self.action_net(latent_pi)
-        dist = self.action_dist.proba_distribution(logits, self.action_net.loc, self.action_net.log_std)
+        # Only a distribution built without gradient in a gradient phase is kept for later (TRPO's old policy).
+        keep = self.training and not th.is_grad_enabled()  # type: ignore[attr-defined]
+        dist = self.action_dist.proba_distribution(logits, self.action_net.loc, self.action_net.log_std, copy_particles=keep)
         self.action_net.observe(dist.distribution)
         return dist
 
