@@ -258,7 +258,7 @@ def _run_local(
 
         def wait(futures: list[Hashable]) -> list[tuple[Hashable, Outcome]]:
             finished, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)  # type: ignore[arg-type]
-            return [(f, f.result()) for f in finished]  # type: ignore[attr-defined]
+            return [(f, f.result()) for f in finished]
 
         try:
             _drive(todo, driver, lambda job: pool.submit(launch, job), wait, lambda: workers, {})

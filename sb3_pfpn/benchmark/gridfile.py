@@ -82,10 +82,18 @@ class GridSpec:
 
     def jobs(self) -> list[Job]:
         """Every valid (algo, family, env, seed) job, seeds outermost (as :func:`~sb3_pfpn.benchmark.grid.expand_grid`)."""
-        knobs = {"eval_freq": self.eval_freq, "eval_episodes": self.eval_episodes}
-        knobs |= {"n_particles": self.n_particles, "n_bins": self.n_bins}
         return [
-            Job(algo, family, env_id, seed, self.timesteps[algo][env_id], **knobs)
+            Job(
+                algo,
+                family,
+                env_id,
+                seed,
+                self.timesteps[algo][env_id],
+                eval_freq=self.eval_freq,
+                eval_episodes=self.eval_episodes,
+                n_particles=self.n_particles,
+                n_bins=self.n_bins,
+            )
             for seed, algo, env_id, family in product(self.seeds, self.algos, self.envs, self.policies)
             if algo in POLICY_FAMILIES[family][1]
         ]

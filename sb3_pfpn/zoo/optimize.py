@@ -71,7 +71,7 @@ def convert_pfpn_params(params: dict[str, Any]) -> dict[str, Any]:
     :return: ``n_particles``, ``resample_interval``, ``resample_threshold`` and ``temperature``
         as far as given
     """
-    kwargs = {k: params[k] for k in ("n_particles", "resample_interval", "temperature") if k in params}
+    kwargs: dict[str, Any] = {k: params[k] for k in ("n_particles", "resample_interval", "temperature") if k in params}
     if "resample_threshold_scale" in params:
         kwargs["resample_threshold"] = params["resample_threshold_scale"] / params["n_particles"]
     return kwargs
@@ -168,8 +168,9 @@ def add_pfpn_search(algo: str, policy_class: type, base_policy_kwargs: dict[str,
     if not is_pfpn_policy(policy_class):
         HYPERPARAMS_SAMPLER[algo], HYPERPARAMS_CONVERTER[algo] = zoo_sampler, zoo_converter
         return False
-    HYPERPARAMS_SAMPLER[algo] = pfpn_sampler(zoo_sampler, policy_class, base_policy_kwargs)
-    HYPERPARAMS_CONVERTER[algo] = pfpn_converter(zoo_converter, policy_class, base_policy_kwargs)
+    # the wrappers take the zoo's arguments; its tables are typed with the parameter names of its functions
+    HYPERPARAMS_SAMPLER[algo] = pfpn_sampler(zoo_sampler, policy_class, base_policy_kwargs)  # type: ignore[assignment]
+    HYPERPARAMS_CONVERTER[algo] = pfpn_converter(zoo_converter, policy_class, base_policy_kwargs)  # type: ignore[assignment]
     return True
 
 
@@ -217,7 +218,9 @@ def open_storage(storage: str) -> Any:
 
     if storage.endswith(".log"):
         Path(storage).parent.mkdir(parents=True, exist_ok=True)
-        return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage))
+        from optuna.storages.journal import JournalFileBackend
+
+        return optuna.storages.JournalStorage(JournalFileBackend(storage))
     hint = "use a journal file (a path ending in .log) or an RDB URL such as sqlite:///study.db or postgresql://user:password@host/db"
     try:
         url = make_url(storage)
