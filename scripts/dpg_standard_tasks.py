@@ -9,7 +9,7 @@ report seeds with a 95% confidence band, like the paper's Figure 2) are rebuilt 
 
 Example (the committed, reduced run)::
 
-    python scripts/dpg_standard_tasks.py --steps 30000 --eval-every 3000 --eval-episodes 1 \\
+    python scripts/dpg_standard_tasks.py --steps 30000 --eval-every 5000 --eval-episodes 1 \\
         --select-seeds 100 101 --report-seeds 0 1 2 3 4 5 6 7 8 9
 """
 
@@ -116,7 +116,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--envs", nargs="+", default=list(ENVS))
     parser.add_argument("--methods", nargs="+", default=["copdac_q", "sac", "offpac"])
     parser.add_argument("--steps", type=int, default=30_000)
-    parser.add_argument("--eval-every", type=int, default=3_000)
+    parser.add_argument("--eval-every", type=int, default=5_000)
     parser.add_argument("--eval-episodes", type=int, default=1)
     parser.add_argument("--max-episode-steps", type=int, default=5000, help="episode cut (the paper: 5000)")
     parser.add_argument("--select-seeds", nargs="+", type=int, default=[100, 101])

@@ -29,7 +29,7 @@ TILES = {"n_tilings": 8, "n_tiles": 6}
 
 
 #: SAC's and OffPAC's (alpha_theta, alpha_v) grid; alpha_sigma = alpha_theta.
-STOCHASTIC_GRID = ([1e-3, 1e-2, 1e-1], [1e-1, 1.0])
+STOCHASTIC_GRID = ([1e-3, 1e-2], [1e-1, 1.0])
 
 
 def default_grid() -> dict[str, list[dict[str, float]]]:
@@ -37,7 +37,7 @@ def default_grid() -> dict[str, list[dict[str, float]]]:
     return {
         "copdac_q": [
             {"alpha_theta": at, "alpha_w": aw, "alpha_v": aw, "sigma_beta": 0.5}
-            for at, aw in itertools.product([1e-2, 1e-1], [1e-1, 1.0])
+            for at, aw in itertools.product([1e-3, 1e-2], [1e-1, 1.0])
         ],
         "sac": [{"alpha_theta": at, "alpha_v": av} for at, av in itertools.product(*STOCHASTIC_GRID)],
         "offpac": [{"alpha_theta": at, "alpha_v": av, "sigma_beta": 0.5} for at, av in itertools.product(*STOCHASTIC_GRID)],
