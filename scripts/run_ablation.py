@@ -4,10 +4,10 @@ The jobs are the benchmark runner's (``sb3_pfpn.benchmark``: same settings, same
 report); ``--policy-kwargs`` adds knobs such as ``{"logits_gain": 1.0}`` to every job, which then
 get their own label (``pfpn10[logits_gain=1.0]``) and key. Finished jobs are skipped.
 
-Example (the logits-gain A/B of the quick tier)::
+Example (the logits-gain A/B of the quick tier: SB3's 0.01 against the reference's 1.0)::
 
-    python scripts/run_ablation.py --envs HalfCheetahBulletEnv-v0 --seeds 0 1 2 \\
-        --policy-kwargs '{"logits_gain": 1.0}' --results benchmarks/results/ablation_logits_gain.jsonl
+    python scripts/run_ablation.py --envs Pendulum-v1 --seeds 0 1 2 --timesteps 100000 \\
+        --policy-kwargs '{}' '{"logits_gain": 1.0}' --results benchmarks/results/ablation_logits_gain.jsonl
     python -m sb3_pfpn.benchmark report --results benchmarks/results/ablation_logits_gain.jsonl
 """
 
@@ -36,23 +36,34 @@ def main() -> None:
     parser.add_argument("--eval-freq", type=int, default=20_000)
     parser.add_argument("--eval-episodes", type=int, default=5)
     parser.add_argument("--n-particles", type=int, default=10)
-    parser.add_argument("--policy-kwargs", type=json.loads, default={}, help="JSON dict added to every job's policy kwargs")
+    parser.add_argument(
+        "--policy-kwargs",
+        type=json.loads,
+        nargs="+",
+        default=[{}],
+        help="one JSON dict per variant, added to its jobs' policy kwargs ({} = the family's defaults)",
+    )
     parser.add_argument("--results", required=True)
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
     for env_id in args.envs:
         check_env_id(env_id)
-    jobs = expand_grid(
-        [args.algo],
-        args.policies,
-        args.envs,
-        args.seeds,
-        args.timesteps,
-        eval_freq=args.eval_freq,
-        eval_episodes=args.eval_episodes,
-        n_particles=args.n_particles,
-        policy_kwargs=args.policy_kwargs,
-    )
+    jobs = [
+        job
+        for seed in args.seeds  # seeds outermost: early seeds of every variant finish first
+        for variant in args.policy_kwargs
+        for job in expand_grid(
+            [args.algo],
+            args.policies,
+            args.envs,
+            [seed],
+            args.timesteps,
+            eval_freq=args.eval_freq,
+            eval_episodes=args.eval_episodes,
+            n_particles=args.n_particles,
+            policy_kwargs=variant,
+        )
+    ]
     done = {r.get("key") for r in load_records(args.results)}
     todo = [j for j in jobs if j.key not in done]
     print(f"{len(todo)} of {len(jobs)} jobs to run", flush=True)
