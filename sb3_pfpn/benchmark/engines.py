@@ -136,8 +136,8 @@ class _Progress:
         self._refresh()
         finished = self.left_queue
         elapsed = time.perf_counter() - self.start
-        eta = elapsed / finished * (self.total - finished) if finished else math.nan
-        line = f"[{finished}/{self.total}] {key}: {status}; {elapsed / 60:.1f} min, ETA {eta / 60:.1f} min"
+        eta = f"{elapsed / finished * (self.total - finished) / 60:.1f} min" if finished else "unknown"
+        line = f"[{finished}/{self.total}] {key}: {status}; {elapsed / 60:.1f} min, ETA {eta}"
         self.bar.write(line, file=sys.stdout)
         sys.stdout.flush()
 
