@@ -1,0 +1,73 @@
+"""Reference-reproducibility switches (spec/PFPN.md): the logits-layer gain and the TD3/DDPG
+tanh-space revival jitter; each is checked against the rule it claims."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import PPO, SAC, TD3
+
+import sb3_pfpn  # noqa: F401  (aliases)
+from sb3_pfpn.common.particle_head import MIN_JITTER
+
+
+def gram(weight: th.Tensor) -> th.Tensor:
+    w = weight.detach().double()
+    return w @ w.T
+
+
+@pytest.mark.parametrize(("gain", "expected"), [(None, 0.01), (1.0, 1.0), (0.3, 0.3)])
+def test_on_policy_logits_gain(gain: float | None, expected: float) -> None:
+    kwargs = {} if gain is None else {"logits_gain": gain}
+    model = PPO("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=kwargs, seed=0)
+    layer = model.policy.action_net.logits_net
+    # orthogonal rows (10 logits from a 64-wide latent) scaled by the gain; zero bias
+    np.testing.assert_allclose(gram(layer.weight).numpy(), expected**2 * np.eye(10), atol=1e-6 * max(1.0, expected**2))
+    assert th.count_nonzero(layer.bias) == 0
+    assert model.policy.particle_options.logits_gain == gain  # saved with the model's constructor arguments
+
+
+def test_off_policy_logits_gain_default_is_torch_init_and_can_be_set() -> None:
+    default = SAC("PFPNMlpPolicy", "Pendulum-v1", seed=0).actor.head.logits_net
+    assert not np.allclose(gram(default.weight).numpy(), np.diag(np.diag(gram(default.weight).numpy())), atol=1e-3)
+    reference = SAC("PFPNMlpPolicy", "Pendulum-v1", seed=0, policy_kwargs=dict(logits_gain=1.0)).actor.head.logits_net
+    np.testing.assert_allclose(gram(reference.weight).numpy(), np.eye(10), atol=1e-6)
+
+
+def test_reference_td3_jitter_is_in_tanh_space() -> None:
+    model = TD3("PFPNMlpPolicy", "Pendulum-v1", seed=0, policy_kwargs=dict(n_particles=8, resample_jitter=0.1))
+    head = model.actor.head
+    assert head.squashed and head.resample_jitter == 0.1
+    loc0 = head.loc.detach().clone()
+    with th.no_grad():
+        head.update_statistics(th.full((1, 1, 8), 1 / 8))
+        head.weight_max[0, [2, 5]] = 0.0  # particles 2 and 5 are dead
+    plan = head.resample_particles()
+    assert plan.count == 2
+    for (i, j), (_, t) in zip(plan.entries, plan.entry_sources, strict=True):
+        gap = abs(math.tanh(float(head.loc.detach()[i, j])) - math.tanh(float(loc0[i, t])))
+        assert 0.1 * MIN_JITTER * 0.999 <= gap <= 0.1 * (1 + MIN_JITTER) * 1.001  # |0.1 u| in tanh space
+
+
+def test_default_td3_jitter_is_the_targets_pre_tanh_std() -> None:
+    model = TD3("PFPNMlpPolicy", "Pendulum-v1", seed=0, policy_kwargs=dict(n_particles=8))
+    head = model.actor.head
+    loc0, std0 = head.loc.detach().clone(), head.std.detach().clone()
+    with th.no_grad():
+        head.update_statistics(th.full((1, 1, 8), 1 / 8))
+        head.weight_max[0, [2, 5]] = 0.0
+    plan = head.resample_particles()
+    for (i, j), (_, t) in zip(plan.entries, plan.entry_sources, strict=True):
+        gap = abs(float(head.loc.detach()[i, j] - loc0[i, t]))
+        assert MIN_JITTER * float(std0[i, t]) * 0.999 <= gap <= (1 + MIN_JITTER) * float(std0[i, t]) * 1.001
+
+
+def test_bad_switch_values_are_refused() -> None:
+    with pytest.raises(ValueError, match="resample_jitter is the tanh-space revival jitter"):
+        PPO("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=dict(resample_jitter=0.1))
+    for kwargs in (dict(resample_jitter=1.5), dict(resample_jitter=0.0), dict(logits_gain=-1.0), dict(logits_gain=True)):
+        with pytest.raises(ValueError, match="must be None or a number"):
+            TD3("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=kwargs)
