@@ -9,15 +9,17 @@ ENV        ?= HalfCheetahBulletEnv-v0
 TIMESTEPS  ?= 100000
 SEED       ?= 0
 OUT        ?= runs
+# Docs builds here have no network: no intersphinx inventories (make docs DOCS_OFFLINE=0 with one).
+DOCS_OFFLINE ?= 1
 
-.PHONY: train test test-slow test-cluster lint docs bench install clean
+.PHONY: train test test-slow test-cluster test-docs test-packaging typecheck docs-strict lint docs bench install clean
 
 $(STAMP): setup.cfg pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
 	# torch first, pinned to the CPU build on local disk (an unpinned resolution pulls CUDA).
 	$(PY) -m pip install torch==2.13.0
-	$(PY) -m pip install -e ".[extra,zoo,bench,tests,docs]"
+	$(PY) -m pip install -e ".[extra,zoo,bench,export,tests,docs]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -36,12 +38,30 @@ test-cluster: $(STAMP)
 	$(PY) -m pip install -e ".[cluster]"
 	$(PY) -m pytest -m cluster -q -p no:xdist
 
+# Every code block of README.md, docs/ and zoo_hyperparams/README.md run verbatim (Sybil), the
+# budgets cut at run time by environment variables (tests/docs_budget/sitecustomize.py).
+test-docs: $(STAMP)
+	$(PY) -m pytest -m docs_examples -q -p no:xdist
+
+# What a pip user gets: sdist + wheel (python -m build, twine check), then one fresh venv per
+# extra (torch==2.13.0 first) running that extra's documented commands at a cut budget.
+test-packaging: $(STAMP)
+	$(PY) -m pytest -m packaging -q -p no:xdist
+
+# mypy under pyproject.toml's [tool.mypy] (not yet in .ci/run: files of other issues still move).
+typecheck: $(STAMP)
+	$(VENV)/bin/mypy sb3_pfpn
+
+# The docs build with every cross-reference resolved (-n, intersphinx) and warnings as errors.
+docs-strict: $(STAMP)
+	SB3_PFPN_DOCS_OFFLINE=$(DOCS_OFFLINE) $(VENV)/bin/sphinx-build -n -W --keep-going -b html docs docs/_build/strict
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check sb3_pfpn tests scripts
 	$(VENV)/bin/ruff format --check sb3_pfpn tests scripts
 
 docs: $(STAMP)
-	$(VENV)/bin/sphinx-build -W -b html docs docs/_build/html
+	SB3_PFPN_DOCS_OFFLINE=$(DOCS_OFFLINE) $(VENV)/bin/sphinx-build -W -b html docs docs/_build/html
 
 bench: $(STAMP)
 	$(PY) scripts/bench_throughput.py

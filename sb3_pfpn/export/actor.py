@@ -188,7 +188,7 @@ def deterministic_actor(
     """The deterministic actor of a PFPN or SB3 policy as a pure module (a copy, in eval mode, on the CPU).
 
     Supported: PPO, A2C, TRPO (``ActorCriticPolicy``: PFPN and Gaussian), SAC, TQC, CrossQ, TD3,
-    DDPG (PFPN and SB3's own actors) and :class:`~sb3_pfpn.DPG`, with Box (vector or image)
+    DDPG (PFPN and SB3's own actors) and :class:`~sb3_pfpn.dpg.dpg.DPG`, with Box (vector or image)
     observations and Box actions.
 
     :param model: the algorithm or its policy

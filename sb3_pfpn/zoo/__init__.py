@@ -1,6 +1,6 @@
 """rl_zoo3 integration: the package's algorithm in the zoo's tables, pre-training checks, PFPN search spaces.
 
-The zoo itself is not re-implemented: :func:`add_dpg_to_zoo` adds :class:`~sb3_pfpn.DPG`
+The zoo itself is not re-implemented: :func:`add_dpg_to_zoo` adds :class:`~sb3_pfpn.dpg.dpg.DPG`
 under the name ``dpg`` to ``rl_zoo3.utils.ALGOS`` (the table every zoo script reads) and its
 Optuna sampler to ``rl_zoo3.hyperparams_opt``; :func:`check_hyperparams` refuses a bad
 hyperparameter entry before anything is built; :func:`add_pfpn_search` makes ``-optimize``
