@@ -1,0 +1,49 @@
+"""sb3-pfpn-train finds the package's own zoo YAML files: by file name, or when --conf-file is left out."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from sb3_pfpn.zoo import packaged_conf_dir, resolve_conf_file
+from sb3_pfpn.zoo.train import with_conf_file
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_packaged_folder_holds_every_algorithms_yaml() -> None:
+    folder = packaged_conf_dir()
+    assert {p.stem for p in folder.glob("*.yml")} == {"a2c", "ddpg", "dpg", "ppo", "sac", "td3", "tqc"}
+    # in a source checkout (and an editable install) it is the top-level folder itself
+    assert folder.resolve() == (ROOT / "zoo_hyperparams").resolve()
+
+
+def test_a_bare_file_name_is_read_from_the_package(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)  # no zoo_hyperparams/ here
+    packaged = str(packaged_conf_dir() / "sac.yml")
+    assert resolve_conf_file("sac", "Pendulum-v1", "sac.yml") == packaged
+    assert resolve_conf_file("sac", "Pendulum-v1", "zoo_hyperparams/sac.yml") == packaged
+    (tmp_path / "sac.yml").write_text("Pendulum-v1:\n  policy: 'MlpPolicy'\n", encoding="utf-8")
+    assert resolve_conf_file("sac", "Pendulum-v1", "sac.yml") == "sac.yml"  # a file that exists wins
+    assert resolve_conf_file("sac", "Pendulum-v1", "hyperparams.python_module") == "hyperparams.python_module"
+    with pytest.raises(ValueError, match=r"sb3-pfpn ships no 'nope\.yml' \(it ships a2c\.yml"):
+        resolve_conf_file("sac", "Pendulum-v1", "nope.yml")
+
+
+def test_no_conf_file_uses_the_package_yaml_only_when_it_has_the_env() -> None:
+    assert resolve_conf_file("dpg", "Pendulum-v1", None) == str(packaged_conf_dir() / "dpg.yml")
+    assert resolve_conf_file("ppo", "CartPole-v1", None) is None  # the zoo's own ppo.yml, as usual
+    assert resolve_conf_file("qrdqn", "CartPole-v1", None) is None  # no such file in the package
+
+
+def test_the_argv_handed_to_the_zoo_names_the_resolved_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    sac = str(packaged_conf_dir() / "sac.yml")
+    base = ["--algo", "sac", "--env", "Pendulum-v1"]
+    assert with_conf_file([*base, "-conf", "sac.yml", "-n", "5"]) == [*base, "-conf", sac, "-n", "5"]
+    assert with_conf_file([*base, "--conf-file=sac.yml"]) == [*base, f"--conf-file={sac}"]
+    assert with_conf_file([*base, "--conf-file", sac]) == [*base, "--conf-file", sac]
+    dpg = ["--algo", "dpg", "--env", "Pendulum-v1"]
+    assert with_conf_file(dpg) == [*dpg, "--conf-file", str(packaged_conf_dir() / "dpg.yml")]
+    assert with_conf_file(["--algo", "ppo", "--env", "CartPole-v1"]) == ["--algo", "ppo", "--env", "CartPole-v1"]
