@@ -102,3 +102,13 @@ def test_normalized_critic_step_matches_hand_numbers() -> None:
     np.testing.assert_allclose(got["w"], w0 + scale * (plain["w"] - w0), rtol=1e-5)
     np.testing.assert_allclose(got["v"], v0 + scale * (plain["v_q"] - v0), rtol=1e-5)
     np.testing.assert_allclose(got["theta"], plain["theta_q"], rtol=1e-5)  # the actor step is the paper's
+
+
+def test_defaults_check_records_the_issue_case() -> None:
+    """``python -m sb3_pfpn.dpg.defaults_check``'s run: the issue's 300-step Pendulum case no longer diverges."""
+    from sb3_pfpn.dpg.defaults_check import run_default, summarize
+
+    record = run_default("Pendulum-v1", 0, 300, eval_episodes=1)
+    assert not record["diverged"] and record["n_updates"] == 300 and record["final_return"] < 0
+    table = summarize([record])
+    assert table[-1].startswith("| dpg | Pendulum-v1 | 300 | [0] | 0 |")

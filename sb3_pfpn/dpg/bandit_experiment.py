@@ -24,6 +24,8 @@ import math
 
 import numpy as np
 import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.noise import NormalActionNoise
@@ -49,6 +51,7 @@ def make_copdac_b(m: int, seed: int, alpha: float, sigma: float = 1.0) -> tuple[
     """
     batch = 2 * m
     env = make_vec_env("sb3_pfpn/ContinuousBandit-v0", n_envs=batch, seed=seed, env_kwargs=dict(m=m, problem_seed=seed))
+    assert isinstance(env.action_space, spaces.Box)
     bound = float(env.action_space.high[0])
     noise = NormalActionNoise(np.zeros(m), np.full(m, sigma / bound))  # noise lives in the scaled space
     model = DPG(
@@ -68,13 +71,21 @@ def make_copdac_b(m: int, seed: int, alpha: float, sigma: float = 1.0) -> tuple[
         device="cpu",
     )
     with th.no_grad():
-        model.policy.actor.head[0].weight.zero_()  # theta = 0
+        _theta_layer(model).weight.zero_()  # theta = 0
     return model, ContinuousBanditEnv(m=m, problem_seed=seed)
 
 
-def copdac_b_theta(model: DPG) -> np.ndarray:
+def _theta_layer(model: BaseAlgorithm) -> th.nn.Linear:
+    """COPDAC-B's actor layer (weight ``(m, 1)`` on the constant state: ``theta``)."""
+    assert isinstance(model, DPG)
+    layer = model.policy.actor.head[0]
+    assert isinstance(layer, th.nn.Linear)
+    return layer
+
+
+def copdac_b_theta(model: BaseAlgorithm) -> np.ndarray:
     """COPDAC-B's ``theta`` ``(m,)`` (the mean action)."""
-    return model.policy.actor.head[0].weight.detach().numpy()[:, 0].astype(np.float64)
+    return _theta_layer(model).weight.detach().numpy()[:, 0].astype(np.float64)
 
 
 def run_copdac_b(m: int, seed: int, alpha: float, steps: int, sigma: float = 1.0) -> list[tuple[int, float]]:

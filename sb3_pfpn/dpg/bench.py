@@ -36,7 +36,7 @@ CONFIGS: dict[str, dict[str, Any]] = {
         policy="MlpPolicy", env="Pendulum-v1", policy_kwargs=dict(net_arch=[64, 64], value_net_arch=[64, 64])
     ),
 }
-TINY = dict(alpha_theta=1e-6, alpha_w=1e-6, alpha_v=1e-6, alpha_u=1e-6)
+TINY: dict[str, Any] = dict(alpha_theta=1e-6, alpha_w=1e-6, alpha_v=1e-6, alpha_u=1e-6)
 
 
 def bench(config: dict[str, Any], variant: str, updates: int, steps: int = 1000) -> dict[str, Any]:

@@ -22,10 +22,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
+from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_pfpn.dpg.dpg import DPG, DivergenceError
 
-__all__ = ["ENVS", "evaluate", "run_default"]
+__all__ = ["ENVS", "evaluate", "run_default", "run_td3", "summarize"]
 
 #: The issue's four tasks; the module each id needs imported.
 ENVS: dict[str, str | None] = {
@@ -36,7 +37,7 @@ ENVS: dict[str, str | None] = {
 }
 
 
-def evaluate(model: DPG, env_id: str, episodes: int, seed: int) -> float:
+def evaluate(model: BaseAlgorithm, env_id: str, episodes: int, seed: int) -> float:
     """Mean undiscounted return of the deterministic actor over ``episodes`` episodes (seeds ``seed + k``)."""
     env = gym.make(env_id)
     returns = []
@@ -77,6 +78,7 @@ def run_default(env_id: str, seed: int, steps: int, eval_episodes: int = 5, **kw
     wall = time.perf_counter() - start
     final = None if error or eval_episodes == 0 else evaluate(model, env_id, eval_episodes, 10_000 + seed)
     return {
+        "algo": "dpg",
         "env": env_id,
         "seed": seed,
         "steps": steps,
@@ -91,9 +93,52 @@ def run_default(env_id: str, seed: int, steps: int, eval_episodes: int = 5, **kw
     }
 
 
+def summarize(records: list[dict[str, Any]]) -> list[str]:
+    """Markdown rows: per (algorithm, env, steps), runs, diverged runs and the final returns."""
+    groups: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
+    for r in records:
+        groups.setdefault((r.get("algo", "dpg"), r["env"], r["steps"]), []).append(r)
+    lines = [
+        "| algorithm (defaults) | env | steps | seeds | diverged | final return per seed (5 deterministic episodes) | mean |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for (algo, env_id, steps), rs in sorted(groups.items()):
+        rs = sorted(rs, key=lambda r: r["seed"])
+        finals = [r["final_return"] for r in rs if r["final_return"] is not None]
+        per_seed = ", ".join("diverged" if r["diverged"] else f"{r['final_return']:.1f}" for r in rs)
+        mean = f"{np.mean(finals):.1f}" if finals else "-"
+        seeds = [r["seed"] for r in rs]
+        lines.append(f"| {algo} | {env_id} | {steps} | {seeds} | {sum(r['diverged'] for r in rs)} | {per_seed} | {mean} |")
+    return lines
+
+
+def run_td3(env_id: str, seed: int, steps: int, eval_episodes: int = 5) -> dict[str, Any]:
+    """SB3's TD3 with its defaults (``"MlpPolicy"``, Gaussian action noise of std 0.1), evaluated as :func:`run_default`.
+
+    TD3 is what a user would pick instead of DPG; this gives the comparison at equal steps.
+    """
+    from stable_baselines3 import TD3
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    th.set_num_threads(1)
+    module = ENVS.get(env_id)
+    if module:
+        importlib.import_module(module)
+    env = gym.make(env_id)
+    assert isinstance(env.action_space, gym.spaces.Box)
+    m = env.action_space.shape[0]
+    model = TD3("MlpPolicy", env, action_noise=NormalActionNoise(np.zeros(m), 0.1 * np.ones(m)), seed=seed, device="cpu")
+    start = time.perf_counter()
+    model.learn(steps)
+    wall = time.perf_counter() - start
+    final = evaluate(model, env_id, eval_episodes, 10_000 + seed)
+    return {"algo": "td3", "env": env_id, "seed": seed, "steps": steps, "diverged": False, "error": None,
+            "final_return": final, "eval_episodes": eval_episodes, "wall_s": wall}  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Run every (env, seed), appending one record per run to ``--out``."""
-    from sb3_pfpn.benchmark.run import append_record, machine_info
+    """Run every (env, seed), appending one record per run to ``--out``; ``--report`` prints the table."""
+    from sb3_pfpn.benchmark.run import append_record, load_records, machine_info
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--envs", nargs="+", default=list(ENVS))
@@ -101,10 +146,16 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, default=50_000)
     parser.add_argument("--eval-episodes", type=int, default=5)
     parser.add_argument("--out", default="benchmarks/results/dpg_defaults.jsonl")
+    parser.add_argument("--algo", choices=["dpg", "td3"], default="dpg", help="td3: SB3's TD3 at equal steps")
+    parser.add_argument("--report", action="store_true", help="print the table of --out and run nothing")
     args = parser.parse_args(argv)
+    if args.report:
+        print("\n".join(summarize(load_records(Path(args.out)))))
+        return
     for env_id in args.envs:
         for seed in args.seeds:
-            record = {**run_default(env_id, seed, args.steps, args.eval_episodes), "machine": machine_info()}
+            run = run_td3 if args.algo == "td3" else run_default
+            record = {**run(env_id, seed, args.steps, args.eval_episodes), "machine": machine_info()}
             append_record(Path(args.out), record)
             print({k: record[k] for k in ("env", "seed", "diverged", "n_updates", "final_return", "wall_s")}, flush=True)
 

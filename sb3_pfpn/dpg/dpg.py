@@ -130,6 +130,8 @@ class DPG(OffPolicyAlgorithm):
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy, "LinearPolicy": LinearPolicy}
     policy: DPGPolicy
+    replay_buffer: ReplayBuffer
+    action_space: spaces.Box
 
     def __init__(
         self,
@@ -232,7 +234,7 @@ class DPG(OffPolicyAlgorithm):
         data = self.replay_buffer._get_samples(np.arange(pos - n_new, pos) % size, env=self._vec_normalize_env)
         if n_new == 1:
             return [data]
-        return [ReplayBufferSamples(*(t[k : k + 1] for t in data)) for k in range(n_new)]
+        return [ReplayBufferSamples(*(t[k : k + 1] for t in data if t is not None)) for k in range(n_new)]
 
     def _recent_transitions(self, n: int) -> ReplayBufferSamples:
         """The ``n`` most recent transitions as one batch (the least-squares critic's batch), ``(n, ...)`` each.
@@ -257,7 +259,7 @@ class DPG(OffPolicyAlgorithm):
             (rb.dones[times, envs] * (1 - rb.timeouts[times, envs])).reshape(-1, 1),
             rb._normalize_reward(rb.rewards[times, envs].reshape(-1, 1), env),
         )
-        return ReplayBufferSamples(*(rb.to_torch(x) for x in data))
+        return ReplayBufferSamples(*(rb.to_torch(np.asarray(x)) for x in data))
 
     def _to_env_actions(self, scaled: th.Tensor) -> th.Tensor:
         """Buffer actions ``(B, m)`` live in [-1, 1]; the actor acts in the env's units."""
@@ -282,6 +284,7 @@ class DPG(OffPolicyAlgorithm):
         if actor.is_linear:
             feats = actor.features(obs) if feats is None else feats  # (B, d)
             layer = actor.head[0]
+            assert isinstance(layer, th.nn.Linear)
             batch, m = feats.shape[0], layer.out_features
             eye = th.eye(m, device=feats.device)
             jac = (feats[:, None, :, None] * eye[None, :, None, :]).reshape(batch, -1, m)  # (B, m*d, m) row-major weight
@@ -321,9 +324,10 @@ class DPG(OffPolicyAlgorithm):
         def mu_of(p: dict[str, th.Tensor]) -> th.Tensor:
             return functional_call(policy.actor, p, (obs,))
 
-        mu, jw = jvp(mu_of, (params,), (policy.unflatten(policy.w),))
+        out = jvp(mu_of, (params,), (policy.unflatten(policy.w),))
+        mu, jw = out[0], out[1]
         ju = jvp(mu_of, (params,), (policy.unflatten(policy.u),))[1] if gq else None
-        _, vjp_fn = vjp(mu_of, params)
+        vjp_fn = vjp(mu_of, params)[1]
         diff = actions - mu
         batch = diff.shape[0]
         per_sample = th.eye(batch, device=diff.device).unsqueeze(-1) * diff.unsqueeze(0)  # (B, B, m)
@@ -401,6 +405,7 @@ class DPG(OffPolicyAlgorithm):
         policy, phi = self.policy, terms["phi"]
         batch = phi.shape[0]
         linear = policy.value_net.head[-1]
+        assert isinstance(linear, th.nn.Linear), "critic='lstsq' needs a linear baseline"
         with th.no_grad():
             phi_v = policy.value_net.features(data.observations)
             design = th.cat([phi, phi_v, th.ones(batch, 1, device=phi.device)], dim=1)

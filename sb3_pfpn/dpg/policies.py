@@ -32,6 +32,9 @@ class BoxSquash(nn.Module):
     :param high: upper bounds ``(m,)``
     """
 
+    low: th.Tensor
+    half_range: th.Tensor
+
     def __init__(self, low: np.ndarray, high: np.ndarray) -> None:
         super().__init__()
         # not persistent: models saved before this module existed load unchanged
@@ -46,8 +49,11 @@ class BoxSquash(nn.Module):
 class _FeatureNet(nn.Module):
     """Preprocessing, features extractor and MLP as one module (so ``torch.func`` can call it)."""
 
+    features_extractor: BaseFeaturesExtractor
+    head: nn.Sequential
+
     def __init__(
-        self, observation_space: spaces.Space, extractor: BaseFeaturesExtractor, head: nn.Module, normalize_images: bool
+        self, observation_space: spaces.Space, extractor: BaseFeaturesExtractor, head: nn.Sequential, normalize_images: bool
     ) -> None:
         super().__init__()
         self.observation_space, self.normalize_images = observation_space, normalize_images
@@ -94,6 +100,11 @@ class DPGPolicy(BasePolicy):
     :param normalize_images: divide image observations by 255
     """
 
+    w: th.Tensor
+    u: th.Tensor
+    actor: _FeatureNet
+    value_net: _FeatureNet
+
     def __init__(
         self,
         observation_space: spaces.Space,
@@ -128,6 +139,7 @@ class DPGPolicy(BasePolicy):
         layers = create_mlp(actor_fe.features_dim, m, self.net_arch, activation_fn)
         if not actor_bias:
             last = layers[-1]
+            assert isinstance(last, nn.Linear)
             layers[-1] = nn.Linear(last.in_features, last.out_features, bias=False)
         if bounded_actor:
             if not (np.all(np.isfinite(action_space.low)) and np.all(np.isfinite(action_space.high))):

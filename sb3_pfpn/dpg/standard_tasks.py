@@ -71,6 +71,7 @@ def run_job(
     :param max_episode_steps: episode cut (the paper: 5000)
     """
     env = gym.make(env_id)
+    assert isinstance(env.observation_space, gym.spaces.Box) and isinstance(env.action_space, gym.spaces.Box)
     features = TileIndices(env.observation_space, **TILES)
     learner = LEARNERS[method](features, env.action_space.low, env.action_space.high, GAMMA.get(env_id, 0.99), seed, **config)
     result = run_learner(learner, env_id, steps, seed, eval_every, eval_episodes, max_episode_steps)
