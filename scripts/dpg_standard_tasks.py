@@ -25,7 +25,16 @@ import matplotlib
 import numpy as np
 
 from sb3_pfpn.benchmark.run import append_record, load_records, machine_info
-from sb3_pfpn.dpg.standard_tasks import ENVS, GAMMA, TILES, best_config, default_grid, run_job, summary_rows
+from sb3_pfpn.dpg.standard_tasks import (
+    ENVS,
+    GAMMA,
+    TILES,
+    best_config,
+    default_grid,
+    run_job,
+    summary_rows,
+    zero_action_return,
+)
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -53,9 +62,13 @@ def report(args: argparse.Namespace, runs: list[dict[str, Any]]) -> list[str]:
         f"- step sizes selected on seeds {args.select_seeds} (best mean AUC; a diverged seed ranks a config last), "
         f"reported on seeds {args.report_seeds}",
         "",
-        "| task | method | selected config | report seeds | final test return, mean (95% CI) | mean AUC |",
-        "|---|---|---|---|---|---|",
+        "| task | method | selected config | report seeds | final test return, mean (95% CI) | mean AUC | final test "
+        "reached a terminal state (goal) |",
+        "|---|---|---|---|---|---|---|",
     ]
+    for env_id in args.envs:
+        zero = zero_action_return(env_id, args.report_seeds, args.max_episode_steps)
+        lines.append(f"| {env_id} | zero action (reference) | - | {len(args.report_seeds)} | {zero:.1f} | - | - |")
     for row in rows:
         rs = row["runs"]
         label = " ".join(f"{k}={v:g}" for k, v in row["config"].items())
@@ -68,9 +81,10 @@ def report(args: argparse.Namespace, runs: list[dict[str, Any]]) -> list[str]:
             final = "-"
         aucs = [r["auc"] for r in rs if not r["diverged"]]
         mean_auc = f"{statistics.mean(aucs):.1f}" if aucs else "-"
+        goal = sum(r.get("final_terminated", 0.0) > 0 for r in rs)
         lines.append(
             f"| {row['env']} | {row['method']} | {label} | {len(rs)}{f' ({n_div} diverged)' if n_div else ''} "
-            f"| {final} | {mean_auc} |"
+            f"| {final} | {mean_auc} | {goal} of {len(rs)} |"
         )
     lines += ["", "Every config on the selection seeds (mean AUC, best first):", "", "| task | method | config | mean AUC |"]
     lines.append("|---|---|---|---|")

@@ -265,8 +265,14 @@ class OffPAC(_GaussianActorCritic):
 LEARNERS: dict[str, type[LinearLearner]] = {"copdac_q": COPDACQ, "sac": SAC, "offpac": OffPAC}
 
 
-def evaluate_mean_policy(learner: LinearLearner, env: gym.Env, episodes: int, seed: int) -> float:
-    """Mean undiscounted return of the capped mean action over ``episodes`` episodes (seeds ``seed + k``)."""
+def evaluate_mean_policy(
+    learner: LinearLearner, env: gym.Env, episodes: int, seed: int, terminated_out: list[bool] | None = None
+) -> float:
+    """Mean undiscounted return of the capped mean action over ``episodes`` episodes (seeds ``seed + k``).
+
+    :param terminated_out: if given, one flag per episode is appended: it ended by termination
+        (the goal), not by the time limit
+    """
     total = 0.0
     for k in range(episodes):
         obs, _ = env.reset(seed=seed + k)
@@ -275,6 +281,8 @@ def evaluate_mean_policy(learner: LinearLearner, env: gym.Env, episodes: int, se
             obs, reward, terminated, truncated, _ = env.step(np.clip(learner.mean_action(obs), learner.low, learner.high))
             total += float(reward)
             done = terminated or truncated
+        if terminated_out is not None:
+            terminated_out.append(bool(terminated))
     return total / episodes
 
 
@@ -296,7 +304,8 @@ def run_learner(
     :param eval_every: steps between tests (also one at step 0)
     :param eval_episodes: episodes per test
     :param max_episode_steps: episode cut (the paper: 5000), for training and tests
-    :return: ``curve`` (``[step, mean test return]``), ``diverged``, ``wall_s``, ``episodes``
+    :return: ``curve`` (``[step, mean test return]``), ``diverged``, ``wall_s``, ``episodes`` (training
+        episodes), ``final_terminated`` (fraction of the final test's episodes that reached a terminal state)
     """
     env = gym.make(env_id, max_episode_steps=max_episode_steps)
     test_env = gym.make(env_id, max_episode_steps=max_episode_steps)
@@ -317,4 +326,13 @@ def run_learner(
             obs, _ = env.reset()
         if t % eval_every == 0:
             curve.append([t, evaluate_mean_policy(learner, test_env, eval_episodes, 10_000 + seed)])
-    return {"curve": curve, "diverged": diverged, "wall_s": time.perf_counter() - start, "episodes": episodes}
+    goal: list[bool] = []
+    if not diverged:  # the final test once more, recording whether its episodes reached a terminal state
+        evaluate_mean_policy(learner, test_env, eval_episodes, 10_000 + seed, goal)
+    return {
+        "curve": curve,
+        "diverged": diverged,
+        "wall_s": time.perf_counter() - start,
+        "episodes": episodes,
+        "final_terminated": float(np.mean(goal)) if goal else 0.0,
+    }

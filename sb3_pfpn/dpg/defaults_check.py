@@ -150,7 +150,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--report", action="store_true", help="print the table of --out and run nothing")
     args = parser.parse_args(argv)
     if args.report:
-        print("\n".join(summarize(load_records(Path(args.out)))))
+        records = load_records(Path(args.out))
+        dates = sorted(r["machine"]["date"][:10] for r in records if "machine" in r)
+        header = [
+            f"- command: `python -m sb3_pfpn.dpg.defaults_check` (records: `{Path(args.out).name}`, dates "
+            f"{dates[0] if dates else '?'} to {dates[-1] if dates else '?'}); machine: "
+            f"{records[0]['machine']['cpu_model'] if records and 'machine' in records[0] else '?'}, 2 shared cores",
+            "",
+        ]
+        text = "\n".join([*header, *summarize(records), ""])
+        Path(args.out).with_suffix(".md").write_text(text, encoding="utf-8")
+        print(text)
         return
     for env_id in args.envs:
         for seed in args.seeds:

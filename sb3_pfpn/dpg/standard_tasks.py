@@ -20,7 +20,7 @@ import numpy as np
 import sb3_pfpn.envs  # noqa: F401  (registers the puddle world)
 from sb3_pfpn.dpg.baselines import LEARNERS, TileIndices, run_learner
 
-__all__ = ["ENVS", "GAMMA", "TILES", "auc", "best_config", "default_grid", "run_job", "summary_rows"]
+__all__ = ["ENVS", "GAMMA", "TILES", "auc", "best_config", "default_grid", "run_job", "summary_rows", "zero_action_return"]
 
 ENVS = ("MountainCarContinuous-v0", "Pendulum-v1", "sb3_pfpn/PuddleWorld-v0")
 GAMMA = {"sb3_pfpn/PuddleWorld-v0": 0.999}
@@ -90,10 +90,30 @@ def run_job(
         "auc": None if diverged else auc(curve),
         "final_return": None if diverged else curve[-1][1],
         "episodes": result["episodes"],
+        "final_terminated": result["final_terminated"],
         "wall_s": result["wall_s"],
         "tiles": TILES,
         "max_episode_steps": max_episode_steps,
     }
+
+
+def zero_action_return(env_id: str, seeds: list[int], max_episode_steps: int = 5000) -> float:
+    """Mean return of the zero action on the test episodes of ``seeds`` (seeds ``10_000 + seed``, as the tests).
+
+    The reference a learner must beat (on pendulum, zero torque; on mountain car, no action cost).
+    """
+    env = gym.make(env_id, max_episode_steps=max_episode_steps)
+    assert isinstance(env.action_space, gym.spaces.Box)
+    zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+    total = 0.0
+    for seed in seeds:
+        env.reset(seed=10_000 + seed)
+        done = False
+        while not done:
+            _, reward, terminated, truncated, _ = env.step(zero)
+            total += float(reward)
+            done = terminated or truncated
+    return total / len(seeds)
 
 
 def _config_key(config: dict[str, float]) -> tuple:
