@@ -46,7 +46,12 @@ def best_configs(runs: list[dict[str, Any]], m: int, method: str, seeds: list[in
         if r["m"] == m and r["method"] == method and r["seed"] in seeds:
             by.setdefault(json.dumps(sorted(r["config"].items())), []).append(r)
     complete = [rs for rs in by.values() if {r["seed"] for r in rs} >= set(seeds)]
-    best = min(complete, key=lambda rs: statistics.mean(r["metric"] for r in rs))
+
+    def score(rs: list[dict[str, Any]]) -> tuple[int, float]:
+        finite = [r["metric"] for r in rs if math.isfinite(r["metric"])]
+        return len(rs) - len(finite), statistics.mean(finite) if finite else math.inf
+
+    best = min(complete, key=score)
     return best[0]["config"], sorted(best, key=lambda r: r["seed"])
 
 
@@ -98,11 +103,12 @@ def main(argv: list[str] | None = None) -> None:
         f"- grids: mean step size {args.alphas} (SAC-B also {args.sac_extra_alphas}); variance (COPDAC-B "
         f"sigma_beta^2, SAC-B initial exp(y), fixed-variance SAC-B's exp(y)) {args.variances}; SAC-B alpha_y "
         f"{args.alpha_ys}",
-        "- selection: per (m, method), lowest mean over seeds of log10(mean cost of theta over the last 10% of "
-        "batches); the same seeds report (the paper: 'best parameters', 5 runs)",
+        "- selection: per (m, method), fewest diverged seeds, then lowest mean over the other seeds of log10(mean "
+        "cost of theta over the last 10% of batches); the same seeds report (the paper: 'best parameters', 5 runs); "
+        "inf = diverged",
         "",
-        "| m | method | best config | final cost of theta, median (min-max) | median ratio to COPDAC-B |",
-        "|---|---|---|---|---|",
+        "| m | method | best config | diverged seeds | final cost of theta, median (min-max) | median ratio to COPDAC-B |",
+        "|---|---|---|---|---|---|",
     ]
     best = {(m, meth): best_configs(runs, m, meth, args.seeds) for m in args.dims for meth in args.methods}
     for m in args.dims:
@@ -112,7 +118,9 @@ def main(argv: list[str] | None = None) -> None:
             finals = [r["final_cost"] for r in rs]
             med = statistics.median(finals)
             label = " ".join(f"{k}={v:g}" for k, v in config.items())
-            lines.append(f"| {m} | {meth} | {label} | {med:.3g} ({min(finals):.3g} to {max(finals):.3g}) | {med / ref:.3g} |")
+            n_div = sum(not math.isfinite(f) for f in finals)
+            spread = f"{min(finals):.3g} to {max(finals):.3g}"
+            lines.append(f"| {m} | {meth} | {label} | {n_div} | {med:.3g} ({spread}) | {med / ref:.3g} |")
     lines += ["", "Curves: `bandit_m<m>.png`; every run: `bandit.jsonl`.", ""]
     (out / "bandit.md").write_text("\n".join(lines), encoding="utf-8")
     for m in args.dims:
@@ -121,7 +129,8 @@ def main(argv: list[str] | None = None) -> None:
             config, rs = best[m, meth]
             x = np.array([p[0] for p in rs[0]["curve"]])
             ys = np.array([[p[1] for p in r["curve"]] for r in rs])
-            (line,) = ax.plot(x, np.median(ys, axis=0), label=meth)
+            n_div = int(np.sum(~np.isfinite(ys[:, -1])))
+            (line,) = ax.plot(x, np.median(ys, axis=0), label=meth + (f" ({n_div} of {len(rs)} diverged)" if n_div else ""))
             ax.fill_between(x, ys.min(axis=0), ys.max(axis=0), color=line.get_color(), alpha=0.15)
         ax.set_xscale("log")
         ax.set_yscale("log")
