@@ -27,7 +27,7 @@ from typing import Any
 
 from sb3_pfpn.benchmark.grid import ALGO_SETTINGS, POLICY_FAMILIES, Job
 
-__all__ = ["GRID_FIELDS", "GridError", "GridSpec", "load_grid"]
+__all__ = ["GRID_FIELDS", "GridError", "GridSpec", "check_grid", "load_grid"]
 
 #: The keys of a grid file, with what each must be.
 GRID_FIELDS: dict[str, str] = {
