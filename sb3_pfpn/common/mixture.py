@@ -23,9 +23,10 @@ import torch as th
 import torch.nn.functional as F
 from torch.distributions import Distribution, constraints, register_kl
 
+from sb3_pfpn.common import fused
+
 __all__ = ["ParticleMixture", "kl_particle_mixtures", "log_softmax", "softmax", "tanh_log_det_jacobian"]
 
-_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 _LOG_2 = math.log(2.0)
 _EMPTY = th.Size()
 
@@ -145,8 +146,7 @@ class ParticleMixture(Distribution):
         This is the reference implementation's "entropy" of a PFPN policy; the
         differential entropy of the mixture itself has no closed form.
         """
-        log_w = self.log_weights
-        return -(log_w.exp() * log_w).sum(dim=(-2, -1))
+        return fused.weight_entropy(self.logits).sum(dim=-1)
 
     # ----- densities ---------------------------------------------------------------
     def log_prob_pre_tanh(self, x: th.Tensor) -> th.Tensor:
@@ -155,10 +155,8 @@ class ParticleMixture(Distribution):
         :param x: points, ``(*batch, m)``
         :return: ``logsumexp_k(log w + log N(x; mu_k, sigma_k))``, ``(*batch, m)``
         """
-        z = (x.unsqueeze(-1) - self.loc) / self.scale  # (*batch, m, n)
-        # log w + log N(x; mu, sigma) = log w - log sigma - z^2 / 2 - log(2 pi) / 2
-        joint = th.addcmul(self.log_weights - self.log_scale, z, z, value=-0.5)
-        return th.logsumexp(joint, dim=-1) - _HALF_LOG_2PI
+        # log w + log N(x; mu, sigma) = log w - log sigma - z^2 / 2 - log(2 pi) / 2, one fused pass
+        return fused.mixture_log_prob(self.logits, self.loc, self.log_scale, x)
 
     def log_prob(self, value: th.Tensor) -> th.Tensor:
         """Exact log-density of an action vector.
@@ -216,7 +214,7 @@ class ParticleMixture(Distribution):
         """
         with th.no_grad():
             idx = self._draw_indices(sample_shape)
-            shape = idx.shape[:-1] + (self.n_particles,)
+            shape = (*idx.shape[:-1], self.n_particles)
             eps = th.randn(shape, dtype=self.logits.dtype, device=self.logits.device)
             x_all = th.addcmul(self.loc.detach(), self.scale.detach(), eps)
             return x_all.gather(-1, idx).squeeze(-1)
@@ -250,23 +248,11 @@ class ParticleMixture(Distribution):
             # no gradient wanted (e.g. SAC's target computation): a plain draw, no relaxation
             x = self.sample_pre_tanh(sample_shape)
             return (th.tanh(x) if self.squash else x), x
+        # Gumbel noise -log(-log U) (the argmax of logits + g is an exact categorical draw), every
+        # particle sampled, the selected one's value forward, the soft mixture's gradient backward:
+        # one fused pass (sb3_pfpn.common.fused, closed-form backward)
         shape = th.Size(sample_shape) + self.logits.shape
-        dtype, device = self.logits.dtype, self.logits.device
-        # Gumbel noise -log(-log U); the argmax of logits + g is an exact categorical draw
-        u = th.rand(shape, dtype=dtype, device=device).clamp_min_(th.finfo(dtype).tiny)
-        scores = self.logits - (-u.log()).log()
-        k = scores.argmax(dim=-1, keepdim=True)
-        x_all = th.addcmul(self._expanded(self.loc), self._expanded(self.scale), th.randn(shape, dtype=dtype, device=device))
-        x = x_all.gather(-1, k).squeeze(-1)  # the selected particle's sample: d a / d x_k = h_k f'(x_k)
-        action = th.tanh(x) if self.squash else x
-        # backward to the logits: the soft mixture sum_k y_k f(x_k); its forward value is removed
-        y = softmax(scores / temperature)
-        f_all = (th.tanh(x_all) if self.squash else x_all).detach()
-        soft = (y * f_all).sum(dim=-1)
-        soft = soft - soft.detach()
-        # the gradient of x is that of atanh(a): d x / d a = 1 / (1 - a^2) (1 when unsquashed)
-        jacobian = (1.0 - action.detach() ** 2).clamp_min(1e-6) if self.squash else 1.0
-        return action + soft, x + soft / jacobian
+        return fused.straight_through_sample(self.logits, self.loc, self.scale, shape, temperature, self.squash)
 
     def rsample(self, sample_shape: th.Size = _EMPTY) -> th.Tensor:
         """Reparameterised actions at temperature 1, see :meth:`rsample_with_pre_tanh`."""
@@ -282,11 +268,7 @@ class ParticleMixture(Distribution):
         """
         if not (th.is_grad_enabled() and (self.logits.requires_grad or self.loc.requires_grad)):
             return self.mode  # no gradient wanted (acting, TD3's target actor)
-        loc = self._expanded(self.loc)
-        f = th.tanh(loc) if self.squash else loc  # (*batch, m, n)
-        selected = f.gather(-1, self.mode_indices().unsqueeze(-1)).squeeze(-1)
-        soft = (self.weights * f.detach()).sum(dim=-1)
-        return selected + (soft - soft.detach())
+        return fused.straight_through_mode(self.logits, self.loc, self.squash)
 
     # ----- summaries ---------------------------------------------------------------
     def mode_indices(self) -> th.Tensor:

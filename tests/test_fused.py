@@ -1,0 +1,134 @@
+"""The fused passes of ``sb3_pfpn.common.fused`` give the values and gradients of the plain autograd
+formulas (float64, tight tolerances) and pass ``torch.autograd.gradcheck`` where the function is
+differentiable (the straight-through logits gradient is by design not the forward's derivative)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch as th
+
+from sb3_pfpn.common import fused
+
+B, M, N = 16, 3, 5
+TOL = dict(rtol=1e-10, atol=1e-12)
+
+
+def leaves(state_dependent: bool = False, seed: int = 0) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
+    g = th.Generator().manual_seed(seed)
+    shape = (B, M, N) if state_dependent else (M, N)
+    logits = th.randn(B, M, N, generator=g, dtype=th.float64).requires_grad_(True)
+    loc = th.randn(*shape, generator=g, dtype=th.float64).requires_grad_(True)
+    log_scale = (0.5 * th.randn(*shape, generator=g, dtype=th.float64) - 0.5).requires_grad_(True)
+    x = (1.5 * th.randn(B, M, generator=g, dtype=th.float64)).requires_grad_(True)
+    return logits, loc, log_scale, x
+
+
+def plain_log_prob(logits: th.Tensor, loc: th.Tensor, log_scale: th.Tensor, x: th.Tensor) -> th.Tensor:
+    z = (x.unsqueeze(-1) - loc) / log_scale.exp()
+    joint = th.log_softmax(logits, -1) - log_scale - 0.5 * z**2 - 0.5 * math.log(2 * math.pi)
+    return th.logsumexp(joint, -1)
+
+
+def grads(out: th.Tensor, inputs: tuple[th.Tensor, ...], seed: int = 3) -> tuple[th.Tensor, ...]:
+    coeff = th.randn(out.shape, generator=th.Generator().manual_seed(seed), dtype=out.dtype)
+    return th.autograd.grad((coeff * out).sum(), inputs)
+
+
+@pytest.mark.parametrize("state_dependent", [False, True])
+def test_log_prob_matches_autograd(state_dependent: bool) -> None:
+    inputs = leaves(state_dependent)
+    ours, plain = fused.mixture_log_prob(*inputs), plain_log_prob(*inputs)
+    th.testing.assert_close(ours, plain, **TOL)
+    for a, b in zip(grads(ours, inputs), grads(plain, inputs), strict=True):
+        th.testing.assert_close(a, b, **TOL)
+    assert th.autograd.gradcheck(fused.mixture_log_prob, inputs)
+
+
+def test_log_prob_far_from_every_particle_is_finite() -> None:
+    logits, loc, log_scale, _ = leaves()
+    x = th.full((B, M), 1e4, dtype=th.float64, requires_grad=True)
+    lp = fused.mixture_log_prob(logits, loc, log_scale, x)
+    assert th.isfinite(lp).all()
+    for g in th.autograd.grad(lp.sum(), (logits, loc, log_scale, x)):
+        assert th.isfinite(g).all()
+
+
+def test_entropy_matches_autograd() -> None:
+    logits = leaves()[0]
+    log_w = th.log_softmax(logits, -1)
+    plain = -(log_w.exp() * log_w).sum(-1)
+    ours = fused.weight_entropy(logits)
+    th.testing.assert_close(ours, plain, **TOL)
+    th.testing.assert_close(grads(ours, (logits,))[0], grads(plain, (logits,))[0], **TOL)
+    assert th.autograd.gradcheck(fused.weight_entropy, (logits,))
+
+
+def plain_straight_through(
+    logits: th.Tensor, loc: th.Tensor, scale: th.Tensor, shape: th.Size, temperature: float, squash: bool
+) -> tuple[th.Tensor, th.Tensor]:
+    """The formulation the fused pass replaces (same draws in the same order)."""
+    u = th.rand(shape, dtype=logits.dtype).clamp_min_(th.finfo(logits.dtype).tiny)
+    scores = logits - (-u.log()).log()
+    k = scores.argmax(-1, keepdim=True)
+    x_all = th.addcmul(loc.expand(shape), scale.expand(shape), th.randn(shape, dtype=logits.dtype))
+    x = x_all.gather(-1, k).squeeze(-1)
+    action = th.tanh(x) if squash else x
+    y = th.softmax(scores / temperature, -1)
+    f_all = (th.tanh(x_all) if squash else x_all).detach()
+    soft = (y * f_all).sum(-1)
+    soft = soft - soft.detach()
+    jac = (1 - action.detach() ** 2).clamp_min(1e-6) if squash else 1.0
+    return action + soft, x + soft / jac
+
+
+@pytest.mark.parametrize(
+    ("squash", "temperature", "state_dependent", "sample_shape"),
+    [
+        (True, 1.0, False, ()),
+        (True, 0.5, False, ()),
+        (False, 1.0, False, ()),
+        (True, 1.0, True, ()),
+        (True, 2.0, False, (4,)),
+    ],
+)
+def test_straight_through_sample_matches_autograd(
+    squash: bool, temperature: float, state_dependent: bool, sample_shape: tuple[int, ...]
+) -> None:
+    logits, loc, log_scale, _ = leaves(state_dependent, seed=1)
+    shape = th.Size(sample_shape) + logits.shape
+    th.manual_seed(11)
+    ours = fused.straight_through_sample(logits, loc, log_scale.exp(), shape, temperature, squash)
+    th.manual_seed(11)
+    plain = plain_straight_through(logits, loc, log_scale.exp(), shape, temperature, squash)
+    for a, b in zip(ours, plain, strict=True):
+        th.testing.assert_close(a, b, **TOL)
+    inputs = (logits, loc, log_scale)
+    out_ours = ours[0] + 0.7 * ours[1]  # both outputs carry gradients
+    out_plain = plain[0] + 0.7 * plain[1]
+    for a, b in zip(grads(out_ours, inputs), grads(out_plain, inputs), strict=True):
+        th.testing.assert_close(a, b, **TOL)
+
+
+def test_straight_through_sample_particle_gradients_pass_gradcheck() -> None:
+    logits, loc, log_scale, _ = leaves(seed=2)
+
+    def draw(loc: th.Tensor, scale: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        th.manual_seed(5)  # the same draw at every evaluation
+        return fused.straight_through_sample(logits.detach(), loc, scale, logits.shape, 1.0, True)
+
+    assert th.autograd.gradcheck(draw, (loc, log_scale.exp().detach().requires_grad_(True)))
+
+
+@pytest.mark.parametrize("squash", [True, False])
+def test_straight_through_mode_matches_autograd(squash: bool) -> None:
+    logits, loc, _, _ = leaves(seed=4)
+    ours = fused.straight_through_mode(logits, loc, squash)
+    f = (th.tanh(loc) if squash else loc).expand(logits.shape)
+    selected = f.gather(-1, logits.argmax(-1, keepdim=True)).squeeze(-1)
+    soft = (th.softmax(logits, -1) * f.detach()).sum(-1)
+    plain = selected + (soft - soft.detach())
+    th.testing.assert_close(ours, plain, **TOL)
+    for a, b in zip(grads(ours, (logits, loc)), grads(plain, (logits, loc)), strict=True):
+        th.testing.assert_close(a, b, **TOL)
