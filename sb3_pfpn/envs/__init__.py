@@ -2,27 +2,38 @@
 
 - ``sb3_pfpn/ContinuousBandit-v0`` (kwargs ``m``, ``problem_seed``, ...), also as
   ``ContinuousBandit10-v0``, ``ContinuousBandit25-v0``, ``ContinuousBandit50-v0``;
-- ``sb3_pfpn/PuddleWorld-v0`` (episodes cut at 5000 steps, as in the DPG paper).
+- ``sb3_pfpn/PuddleWorld-v0`` (episodes cut at 5000 steps, as in the DPG paper);
+- ``sb3_pfpn/MultiGoal-v0`` and ``sb3_pfpn/MultiGoal1D-v0``, the PFPN reference's multi-goal
+  toys (its ``TwoDimensionBandit-v0`` / ``OneDimensionBandit-v0``, episodes cut at 10 steps).
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium as gym
 
 from sb3_pfpn.envs.bandit import ContinuousBanditEnv
+from sb3_pfpn.envs.multigoal import MultiGoalEnv
 from sb3_pfpn.envs.puddle import PuddleWorldEnv
 
-__all__ = ["ContinuousBanditEnv", "PuddleWorldEnv", "register_envs"]
+__all__ = ["ContinuousBanditEnv", "MultiGoalEnv", "PuddleWorldEnv", "register_envs"]
 
 
 def register_envs() -> None:
     """Register the environments (idempotent)."""
-    specs = {
+    specs: dict[str, tuple[str, dict[str, Any], int]] = {
         "sb3_pfpn/ContinuousBandit-v0": ("sb3_pfpn.envs.bandit:ContinuousBanditEnv", {}, 1),
         "sb3_pfpn/ContinuousBandit10-v0": ("sb3_pfpn.envs.bandit:ContinuousBanditEnv", {"m": 10}, 1),
         "sb3_pfpn/ContinuousBandit25-v0": ("sb3_pfpn.envs.bandit:ContinuousBanditEnv", {"m": 25}, 1),
         "sb3_pfpn/ContinuousBandit50-v0": ("sb3_pfpn.envs.bandit:ContinuousBanditEnv", {"m": 50}, 1),
         "sb3_pfpn/PuddleWorld-v0": ("sb3_pfpn.envs.puddle:PuddleWorldEnv", {}, 5000),
+        "sb3_pfpn/MultiGoal-v0": ("sb3_pfpn.envs.multigoal:MultiGoalEnv", {}, 10),
+        "sb3_pfpn/MultiGoal1D-v0": (
+            "sb3_pfpn.envs.multigoal:MultiGoalEnv",
+            {"goals": ((-0.25,), (0.75,)), "squared": True},
+            10,
+        ),
     }
     for env_id, (entry_point, kwargs, steps) in specs.items():
         if env_id not in gym.registry:
