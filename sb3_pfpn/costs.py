@@ -1,0 +1,169 @@
+"""What a PFPN policy costs against SB3's Gaussian, as a function of action dimensions and particles.
+
+:func:`scaling_table` times PPO's ``learn()`` (the PFPN reference's Bullet settings, one env,
+``torch.set_num_threads(1)``) on :class:`SyntheticEnv`, whose step costs next to nothing, so the
+ratio is that of the policies alone: the worst case a user can meet (on a real simulator the env
+step dilutes it). Every configuration runs in a fresh worker process (so its peak resident memory
+is its own) and the configurations are alternated over rounds, so slow drifts of the machine hit
+all of them alike. ``scripts/bench_scaling.py`` is the command line.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import resource
+import statistics
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from gymnasium import spaces
+
+__all__ = ["CostConfig", "SyntheticEnv", "run_config", "scaling_table"]
+
+
+class SyntheticEnv(gym.Env):
+    """Random observations, reward ``-|a|^2 / m``, 1000-step episodes: an env whose step is nearly free.
+
+    :param obs_dim: observation size
+    :param action_dim: action dimensions ``m`` (a Box of ``[-1, 1]^m``)
+    """
+
+    def __init__(self, obs_dim: int = 26, action_dim: int = 6) -> None:
+        self.observation_space = spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (action_dim,), np.float32)
+        self._t = 0
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        """A random observation ``(obs_dim,)``."""
+        super().reset(seed=seed)
+        self._t = 0
+        return self.np_random.standard_normal(self.observation_space.shape).astype(np.float32), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """A random observation; the episode is truncated after 1000 steps."""
+        self._t += 1
+        obs = self.np_random.standard_normal(self.observation_space.shape).astype(np.float32)
+        return obs, -float(np.square(action).mean()), False, self._t >= 1000, {}
+
+
+@dataclass(frozen=True)
+class CostConfig:
+    """One timed configuration.
+
+    :param action_dim: ``m``
+    :param n_particles: ``n``, or None for the Gaussian ``MlpPolicy``
+    :param timesteps: timed ``learn()`` steps
+    :param warmup: untimed ``learn()`` steps first
+    :param seed: model seed
+    :param n_steps: PPO rollout length (the reference's 2048; smaller only for smoke tests)
+    """
+
+    action_dim: int
+    n_particles: int | None
+    timesteps: int = 4096
+    warmup: int = 2048
+    seed: int = 0
+    n_steps: int = 2048
+
+    @property
+    def name(self) -> str:
+        """``gaussian`` or ``pfpn<n>``."""
+        return "gaussian" if self.n_particles is None else f"pfpn{self.n_particles}"
+
+
+def run_config(config: CostConfig) -> dict[str, Any]:
+    """Time one configuration in this process (call it in a fresh process for its peak memory).
+
+    :return: steps per second (wall and CPU), peak resident memory in MiB, parameter counts
+    """
+    from stable_baselines3 import PPO
+
+    import sb3_pfpn  # noqa: F401  (the PFPN aliases)
+    from sb3_pfpn.train import PPO_REFERENCE_KWARGS
+
+    th.set_num_threads(1)
+    policy_kwargs: dict[str, Any] = {"net_arch": {"pi": [256, 256], "vf": [256, 256]}, "activation_fn": th.nn.ReLU}
+    if config.n_particles is not None:
+        policy_kwargs["n_particles"] = config.n_particles
+    model = PPO(
+        "MlpPolicy" if config.n_particles is None else "PFPNMlpPolicy",
+        SyntheticEnv(action_dim=config.action_dim),
+        policy_kwargs=policy_kwargs,
+        seed=config.seed,
+        device="cpu",
+        **{**PPO_REFERENCE_KWARGS, "n_steps": config.n_steps, "batch_size": min(128, config.n_steps)},
+    )
+    model.learn(config.warmup)
+    before = model.num_timesteps
+    wall, cpu = time.perf_counter(), time.process_time()
+    model.learn(config.timesteps, reset_num_timesteps=False)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    steps = model.num_timesteps - before
+    head = getattr(model.policy, "action_net")  # noqa: B009  (the Gaussian's Linear or the particle head)
+    return {
+        "m": config.action_dim,
+        "config": config.name,
+        "n_particles": config.n_particles,
+        "seed": config.seed,
+        "steps_per_s": steps / wall,
+        "steps_per_cpu_s": steps / cpu,
+        "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "head_params": sum(p.numel() for p in head.parameters()),
+        "loadavg_1min": os.getloadavg()[0],
+    }
+
+
+def scaling_table(
+    action_dims: list[int], particles: list[int], repeats: int = 3, timesteps: int = 4096, warmup: int = 2048
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Alternated rounds of every (m, Gaussian or n) configuration, each in a fresh process.
+
+    :param action_dims: the ``m`` values
+    :param particles: the ``n`` values
+    :param repeats: rounds (runs per configuration)
+    :param timesteps: timed ``learn()`` steps per run
+    :param warmup: untimed steps before
+    :return: the raw runs and one summary row per (m, config): median steps/s, PFPN/Gaussian ratio of
+        medians (wall and CPU time), median peak memory, head parameters
+    """
+    configs = [CostConfig(m, n, timesteps, warmup) for m in action_dims for n in [None, *particles]]
+    runs: list[dict[str, Any]] = []
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(1, maxtasksperchild=1) as pool:
+        for rnd in range(repeats):
+            for config in configs:
+                run = pool.apply(run_config, (CostConfig(config.action_dim, config.n_particles, timesteps, warmup, rnd),))
+                run["round"] = rnd
+                runs.append(run)
+                print(
+                    f"round {rnd + 1}/{repeats} m={run['m']:>3} {run['config']:>9}: {run['steps_per_s']:7.1f} steps/s, "
+                    f"{run['peak_rss_mib']:.0f} MiB, load {run['loadavg_1min']:.2f}",
+                    flush=True,
+                )
+    rows = []
+    for m in action_dims:
+        of_m = [r for r in runs if r["m"] == m]
+        base = [r for r in of_m if r["config"] == "gaussian"]
+        base_wall = statistics.median(r["steps_per_s"] for r in base)
+        base_cpu = statistics.median(r["steps_per_cpu_s"] for r in base)
+        for name in ["gaussian", *(f"pfpn{n}" for n in particles)]:
+            rs = [r for r in of_m if r["config"] == name]
+            rows.append(
+                {
+                    "m": m,
+                    "config": name,
+                    "n_particles": rs[0]["n_particles"],
+                    "runs": len(rs),
+                    "median_steps_per_s": statistics.median(r["steps_per_s"] for r in rs),
+                    "ratio_wall": statistics.median(r["steps_per_s"] for r in rs) / base_wall,
+                    "ratio_cpu": statistics.median(r["steps_per_cpu_s"] for r in rs) / base_cpu,
+                    "peak_rss_mib": statistics.median(r["peak_rss_mib"] for r in rs),
+                    "head_params": rs[0]["head_params"],
+                }
+            )
+    return runs, rows

@@ -1,0 +1,27 @@
+"""The cost-scaling experiment (sb3_pfpn.costs): its env is a valid gymnasium env and a run reports
+what the table needs."""
+
+from __future__ import annotations
+
+from gymnasium.utils.env_checker import check_env
+
+from sb3_pfpn.costs import CostConfig, SyntheticEnv, run_config
+
+
+def test_synthetic_env_is_valid() -> None:
+    env = SyntheticEnv(obs_dim=5, action_dim=3)
+    check_env(env, skip_render_check=True)
+    env.reset(seed=0)
+    obs, reward, terminated, truncated, _ = env.step(env.action_space.high)
+    assert obs.shape == (5,) and reward == -1.0 and not terminated and not truncated
+
+
+def test_run_config_reports_speed_memory_and_head_size() -> None:
+    gauss = run_config(CostConfig(action_dim=4, n_particles=None, timesteps=64, warmup=64, n_steps=64))
+    pfpn = run_config(CostConfig(action_dim=4, n_particles=7, timesteps=64, warmup=64, n_steps=64))
+    assert gauss["config"] == "gaussian" and pfpn["config"] == "pfpn7"
+    for run in (gauss, pfpn):
+        assert run["steps_per_s"] > 0 and run["steps_per_cpu_s"] > 0 and run["peak_rss_mib"] > 10
+    # the particle head: a Linear(256, m * n) plus means and log-stds (m, n); the Gaussian's Linear(256, m)
+    assert pfpn["head_params"] == 256 * 28 + 28 + 2 * 28
+    assert gauss["head_params"] == 256 * 4 + 4
