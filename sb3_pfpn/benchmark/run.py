@@ -251,6 +251,29 @@ def run_job(
         "wall_s": wall_s,
         "steps_per_s": job.timesteps / wall_s,
         "machine": machine_info(),
+        **_particle_record(model),
+    }
+
+
+def _particle_record(model: BaseAlgorithm) -> dict[str, Any]:
+    """``{"particles": ...}`` for a PFPN model (resamplings, dead particles, std summary), else ``{}``."""
+    policy = model.policy
+    head = (
+        getattr(policy, "action_net", None)
+        if hasattr(policy, "action_net")
+        else getattr(getattr(policy, "actor", None), "head", None)
+    )
+    if head is None or not hasattr(head, "resample_particles"):
+        return {}
+    std = head.std.detach().cpu()
+    return {
+        "particles": {
+            "resampled_total": int(head.n_resampled),
+            "dead_now": int(head.dead_mask().sum()),
+            "std_median": float(std.median()),
+            "std_min": float(std.min()),
+            "std_max": float(std.max()),
+        }
     }
 
 
