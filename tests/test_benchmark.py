@@ -202,3 +202,35 @@ def test_ray_engine_without_ray_names_the_install_command(tmp_path: Path) -> Non
     assert out.returncode != 0 and "Traceback" not in out.stderr
     assert "--engine ray needs Ray" in out.stderr and "pip install 'sb3-pfpn[cluster]'" in out.stderr
     assert not (tmp_path / "r.jsonl").exists()
+
+
+def test_local_engine_retries_a_killed_job_process(tmp_path: Path) -> None:
+    import os
+    import signal
+    import threading
+    import time
+
+    from sb3_pfpn.benchmark.engines import failures_path, run_grid
+
+    results = tmp_path / "r.jsonl"
+    job = Job("a2c", "gaussian", "Pendulum-v1", 0, 4000, eval_freq=1000, eval_episodes=1)
+    failed: list[str] = []
+    driver = threading.Thread(target=lambda: failed.extend(run_grid([job], results, retries=1, progress=False)))
+    driver.start()
+    killed, deadline = None, time.monotonic() + 120
+    # kill this test's own job process (a child of this process), no one else's
+    while killed is None and driver.is_alive() and time.monotonic() < deadline:
+        for entry in Path("/proc").iterdir():
+            try:
+                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1]) if entry.name.isdigit() else 0
+                if ppid == os.getpid() and b"sb3_pfpn.benchmark\x00job\x00" in (entry / "cmdline").read_bytes():
+                    os.kill(int(entry.name), signal.SIGKILL)
+                    killed = int(entry.name)
+            except OSError:
+                continue
+        time.sleep(0.2)
+    driver.join(timeout=300)
+    assert killed is not None and not failed
+    (attempt,) = [json.loads(line) for line in failures_path(results).read_text(encoding="utf-8").splitlines()]
+    assert attempt["attempt"] == 1 and attempt["error"] == "killed by signal 9"
+    assert [r["key"] for r in load_records(results)] == [job.key]  # the second attempt's record, once

@@ -20,6 +20,7 @@ import pytest
 
 from sb3_pfpn.benchmark import load_records
 from sb3_pfpn.benchmark.engines import failures_path
+from sb3_pfpn.benchmark.overhead import job_processes
 
 pytest.importorskip("ray", reason="the cluster extra is not installed: pip install -e '.[cluster]'")
 
@@ -51,7 +52,7 @@ def cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, str]
         assert head.poll() is None, log.read_text()
         time.sleep(0.5)
     assert "Ray runtime started" in log.read_text(), log.read_text()
-    yield {"address": f"127.0.0.1:{port}", **{k: v for k, v in env.items() if k in ("RAY_AUTH_MODE", "OMP_NUM_THREADS")}}
+    yield {"address": f"127.0.0.1:{port}", "head": str(head.pid), "RAY_AUTH_MODE": "token", "OMP_NUM_THREADS": "1"}
     head.send_signal(signal.SIGTERM)  # `ray start --block` stops the processes it started
     head.wait(timeout=60)
 
@@ -79,17 +80,9 @@ def _driver(*args: str, cwd: Path, env: dict[str, str]) -> subprocess.Popen:
     )
 
 
-def _job_processes() -> list[int]:
-    """Ray worker processes running a benchmark job now (their title is ``ray::sb3_pfpn_job``)."""
-    pids = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                if (entry / "cmdline").read_bytes().startswith(b"ray::sb3_pfpn_job"):
-                    pids.append(int(entry.name))
-            except OSError:
-                continue
-    return pids
+def _job_processes(head: int) -> list[int]:
+    """Ray worker processes of this test's cluster (descendants of ``ray start``) running a benchmark job now."""
+    return job_processes(ancestor=head)
 
 
 def _keys(path: Path) -> list[str]:
@@ -98,7 +91,7 @@ def _keys(path: Path) -> list[str]:
 
 def test_grid_on_the_cluster_end_to_end_and_resumed(cluster: dict[str, str], tmp_path: Path) -> None:
     results = tmp_path / "tiny.jsonl"
-    env = {k: v for k, v in cluster.items() if k != "address"}
+    env = {k: v for k, v in cluster.items() if k not in ("address", "head")}
     grid = [*TINY, "--policies", "gaussian", "pfpn", "--seeds", "0", "1", "--timesteps", "200", "--eval-freq", "100"]
     grid += ["--results", str(results), "--engine", "ray", "--address", cluster["address"]]
     first = _cli("run", *grid, cwd=tmp_path, env=env)
@@ -120,14 +113,14 @@ def test_grid_on_the_cluster_end_to_end_and_resumed(cluster: dict[str, str], tmp
 
 def test_killed_worker_is_rescheduled_and_recorded_once(cluster: dict[str, str], tmp_path: Path) -> None:
     results = tmp_path / "kill.jsonl"
-    env = {k: v for k, v in cluster.items() if k != "address"}
+    env = {k: v for k, v in cluster.items() if k not in ("address", "head")}
     grid = [*TINY, "--policies", "gaussian", "--seeds", "0", "1", "2", "--timesteps", "3000", "--eval-freq", "1000"]
     driver = _driver(
         "run", *grid, "--results", str(results), "--engine", "ray", "--address", cluster["address"], cwd=tmp_path, env=env
     )
     deadline, killed = time.monotonic() + 180, None
     while killed is None and time.monotonic() < deadline and driver.poll() is None:
-        running = _job_processes()
+        running = _job_processes(int(cluster["head"]))
         if running:
             time.sleep(1.0)  # well into the job
             os.kill(running[0], signal.SIGKILL)
@@ -145,7 +138,7 @@ def test_killed_worker_is_rescheduled_and_recorded_once(cluster: dict[str, str],
 
 def test_driver_stopped_halfway_resumes_without_duplicates(cluster: dict[str, str], tmp_path: Path) -> None:
     results = tmp_path / "resume.jsonl"
-    env = {k: v for k, v in cluster.items() if k != "address"}
+    env = {k: v for k, v in cluster.items() if k not in ("address", "head")}
     grid = [*TINY, "--policies", "gaussian", "pfpn", "--seeds", "0", "1", "2", "--timesteps", "200", "--eval-freq", "100"]
     grid += ["--results", str(results), "--engine", "ray", "--address", cluster["address"]]
     driver = _driver("run", *grid, cwd=tmp_path, env=env)
@@ -179,7 +172,7 @@ print(json.dumps({"failed": failed, "bad": bad.key, "good": good.key, "connected
 
 def test_failed_job_is_recorded_with_its_traceback_and_retried(cluster: dict[str, str], tmp_path: Path) -> None:
     results = tmp_path / "fail.jsonl"
-    env = dict(os.environ, **{k: v for k, v in cluster.items() if k != "address"})
+    env = dict(os.environ, **{k: v for k, v in cluster.items() if k not in ("address", "head")})
     out = subprocess.run(
         [sys.executable, "-c", _RUN_GRID, str(results), cluster["address"]],
         capture_output=True,

@@ -45,16 +45,35 @@ def tiny_jobs(n: int, first_seed: int = 0) -> list[Job]:
     ]
 
 
-def job_processes() -> list[int]:
-    """PIDs of the Ray worker processes running a benchmark job now (title ``ray::sb3_pfpn_job``)."""
+def _parent(pid: int) -> int:
+    """The parent PID of ``pid`` (0 when it is gone)."""
+    try:
+        return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+    except (OSError, IndexError, ValueError):
+        return 0
+
+
+def job_processes(ancestor: int | None = None) -> list[int]:
+    """PIDs of the Ray worker processes running a benchmark job now (title ``ray::sb3_pfpn_job``).
+
+    :param ancestor: only processes descending from this PID (default: this process, whose
+        embedded Ray instance started them), so no one else's are touched
+    :return: the PIDs
+    """
+    ancestor = os.getpid() if ancestor is None else ancestor
     pids = []
     for entry in Path("/proc").iterdir():
         if entry.name.isdigit():
             try:
-                if (entry / "cmdline").read_bytes().startswith(b"ray::sb3_pfpn_job"):
-                    pids.append(int(entry.name))
+                if not (entry / "cmdline").read_bytes().startswith(b"ray::sb3_pfpn_job"):
+                    continue
             except OSError:
                 continue
+            pid = parent = int(entry.name)
+            while parent > 1 and parent != ancestor:
+                parent = _parent(parent)
+            if parent == ancestor:
+                pids.append(pid)
     return pids
 
 
