@@ -48,6 +48,31 @@ def test_predict_and_evaluate_policy_leave_the_statistics_alone(algo: type[BaseA
     assert head.acted_states > 0  # learning again counts (the statistics reset if it resampled)
 
 
+class EvaluateInside(BaseCallback):
+    """Evaluates the policy (stochastically) from inside ``learn()``, as ``EvalCallback`` does."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.seen: list[int] = []
+
+    def _on_step(self) -> bool:
+        if self.n_calls % 40 == 0:
+            head = head_of(self.model)
+            before = head.acted_states
+            evaluate_policy(self.model, self.model.get_env(), n_eval_episodes=1, deterministic=False)
+            self.seen.append(head.acted_states - before)
+        return True
+
+
+@pytest.mark.parametrize("algo", [PPO, SAC])
+def test_evaluation_inside_learn_is_not_acting(algo: type[BaseAlgorithm]) -> None:
+    kwargs = dict(n_steps=64, batch_size=32) if algo is PPO else dict(learning_starts=20, buffer_size=1000, batch_size=32)
+    model = algo("PFPNMlpPolicy", "Pendulum-v1", seed=0, policy_kwargs=dict(resample_interval=10**6, net_arch=[16]), **kwargs)
+    callback = EvaluateInside()
+    model.learn(128, callback=callback)
+    assert callback.seen and set(callback.seen) == {0}
+
+
 class PerStepStatistics(BaseCallback):
     """Recompute the statistics with per-step updates from the rollout buffer's observations."""
 

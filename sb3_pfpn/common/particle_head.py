@@ -512,25 +512,34 @@ class ParticleHead(nn.Module):
                     value[dst] = value[src]  # the right side is a copy: every source is read first
 
 
+#: What an algorithm's ``collect_rollouts`` calls to act: off-policy ``_sample_action`` (then
+#: ``predict``), on-policy ``self.policy(obs)`` (``nn.Module.__call__``), RecurrentPPO ``policy.forward``.
+_ACTING_CALLS = frozenset({"_sample_action", "_wrapped_call_impl", "_call_impl", "forward", "predict"})
+
+
 def called_from_collection(policy: nn.Module, depth: int = 8) -> bool:
-    """Whether the caller chain holds an SB3 algorithm's ``collect_rollouts`` acting with ``policy``.
+    """Whether the caller chain is an SB3 algorithm's ``collect_rollouts`` acting with ``policy``.
 
     Acting steps inside ``learn()`` and a ``predict()`` or ``evaluate_policy`` call outside it go
     through the same policy methods; only the caller tells them apart. The check walks at most
-    ``depth`` frames up and reads one frame's ``self`` (a few microseconds per acting step).
+    ``depth`` frames up (a microsecond or two per acting step) to a ``collect_rollouts`` frame whose
+    ``self`` holds ``policy``, reached through the algorithm's own acting call: a callback's
+    ``on_step`` (an ``EvalCallback`` evaluating inside ``learn()``) is not an acting step.
 
-    :param policy: the policy (or actor) asking
+    :param policy: the policy asking
     :param depth: frames to look up
-    :return: True inside ``collect_rollouts`` of an algorithm whose ``policy`` (or ``actor``) is ``policy``
+    :return: True inside an acting call of ``collect_rollouts`` of an algorithm whose ``policy`` is ``policy``
     """
     frame = sys._getframe(2)
+    child = ""
     for _ in range(depth):
         if frame is None:
             return False
         code = frame.f_code
         if code.co_name == "collect_rollouts" and code.co_argcount:
             algo = frame.f_locals.get(code.co_varnames[0])  # the method's ``self``
-            return getattr(algo, "policy", None) is policy or getattr(algo, "actor", None) is policy
+            return child in _ACTING_CALLS and getattr(algo, "policy", None) is policy
+        child = code.co_name
         frame = frame.f_back
     return False
 
