@@ -138,6 +138,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--grid", default=None, help="JSON {method: [config, ...]} replacing the default grid")
     parser.add_argument("--out-dir", default="benchmarks/results")
     parser.add_argument("--name", default="dpg_paper_tasks")
+    parser.add_argument("--report-only", action="store_true", help="rebuild the table and figures from the records")
     args = parser.parse_args(argv)
     grid = json.loads(args.grid) if args.grid else default_grid()
     jsonl = Path(args.out_dir) / f"{args.name}.jsonl"
@@ -157,12 +158,12 @@ def main(argv: list[str] | None = None) -> None:
         runs.append(record)
         print(f"{method} {env_id} {config} seed {seed}: auc {record['auc']} ({record['wall_s']:.0f}s)", flush=True)
 
-    for env_id in args.envs:
+    for env_id in args.envs if not args.report_only else []:
         for method in args.methods:
             for config in grid[method]:
                 for seed in args.select_seeds:
                     run(method, env_id, config, seed)
-    for env_id in args.envs:
+    for env_id in args.envs if not args.report_only else []:
         for method in args.methods:
             config = best_config(runs, env_id, method, args.select_seeds)
             for seed in args.report_seeds if config else []:

@@ -24,20 +24,16 @@
 # - sb3_pfpn/ContinuousBandit-v0 (m = 10), ContinuousBandit25-v0, ContinuousBandit50-v0: the
 #   paper's section 5.1 COPDAC-B as in sb3_pfpn/dpg/bandit_experiment.py (make_copdac_b): linear
 #   actor without bias (mu = theta), least-squares critic refitted on each batch of 2m steps
-#   (`critic: 'lstsq'`, `incremental: false`), natural actor step, behaviour std 1 in action
-#   units (noise_std 0.1 of the half-range 10), 20k steps. alpha_theta is the best of the
-#   4-value grid {0.03, 0.1, 0.3, 1.0} of scripts/bandit_reproduction.py for that m
-#   (benchmarks/results/bandit.md). Two differences from that script: YAML cannot set
-#   theta_0 = 0 (the actor starts at PyTorch's default init, so the initial cost differs), and
-#   the problem seed is the env's default 0 whatever the run seed (pass
-#   `--env-kwargs problem_seed:1` to change it).
-# - HalfCheetahBulletEnv-v0, InvertedDoublePendulumBulletEnv-v0: `MlpPolicy` (a [64, 64] tanh
-#   actor and baseline, DPG's defaults) with DPG's default step sizes, observations and rewards
-#   normalised as the zoo does for Bullet tasks, and the zoo's TD3 budget for the same env.
-#   Never run; a neural compatible critic with these step sizes is a guess, not a recommendation.
-#
-# For a neural actor on pendulum instead of the linear one:
-#   --hyperparams policy:"'MlpPolicy'" policy_kwargs:"dict()" normalize:True
+#   (`critic: 'lstsq'`, `incremental: false`), natural actor step, the 2m steps of a batch as 2m
+#   parallel bandits (`n_envs: 2m`, `train_freq: 1`), 20k steps. alpha_theta and sigma_beta are
+#   the configs selected by scripts/bandit_reproduction.py (benchmarks/results/bandit.md, 5 runs,
+#   2026-12-15): sigma_beta^2 = 1e-4 (noise_std = sigma_beta / bound = 0.01 / 10) for every m.
+#   Two differences from that script: YAML cannot set theta_0 = 0 (the actor starts at PyTorch's
+#   default init, so the initial cost differs), and the problem seed is the env's default 0
+#   whatever the run seed (pass `--env-kwargs problem_seed:1` to change it).
+# - The MlpPolicy entries for Bullet tasks that were here (never run) are removed; the default
+#   `DPG("MlpPolicy", env)` is checked by `python -m sb3_pfpn.dpg.defaults_check`
+#   (benchmarks/results/dpg_defaults.md): it does not diverge, it does not learn these tasks either.
 
 # --- the paper's section 5.2: linear actor on tile coding -----------------------------------
 MountainCarContinuous-v0: &tile-coded
@@ -70,43 +66,26 @@ sb3_pfpn/ContinuousBandit-v0: &bandit
   critic: 'lstsq'
   incremental: false
   natural: true
-  alpha_theta: 0.03               # best of the grid for m = 10
+  alpha_theta: 0.1                # selected for m = 10
+  n_envs: 20                      # 2m parallel one-step bandits: one vectorised step = one batch
   batch_size: 20                  # 2m
-  train_freq: 20                  # 2m
-  learning_starts: 20             # 2m
-  buffer_size: 1000
+  train_freq: 1
+  learning_starts: 0
+  buffer_size: 80
   noise_type: 'normal'
-  noise_std: 0.1                  # sigma_beta = 1 in action units (bound 10)
+  noise_std: 0.001                # sigma_beta = 0.01 in action units (bound 10)
   policy_kwargs: "dict(actor_bias=False)"
 
 sb3_pfpn/ContinuousBandit25-v0:
   <<: *bandit
-  alpha_theta: 0.03               # best of the grid for m = 25
+  alpha_theta: 0.1                # selected for m = 25
+  n_envs: 50
   batch_size: 50
-  train_freq: 50
-  learning_starts: 50
+  buffer_size: 200
 
 sb3_pfpn/ContinuousBandit50-v0:
   <<: *bandit
-  alpha_theta: 0.1                # best of the grid for m = 50
+  alpha_theta: 0.3                # selected for m = 50
+  n_envs: 100
   batch_size: 100
-  train_freq: 100
-  learning_starts: 100
-
-# --- neural actor (MlpPolicy) on PyBullet tasks: never run ----------------------------------
-HalfCheetahBulletEnv-v0: &bullet-mlp
-  n_timesteps: !!float 1e6
-  policy: 'MlpPolicy'
-  normalize: true
-  variant: 'copdac_q'
-  incremental: true
-  alpha_theta: !!float 1e-3
-  alpha_w: !!float 1e-2
-  alpha_v: !!float 1e-2
-  gamma: 0.99
-  noise_type: 'normal'
-  noise_std: 0.1
-  policy_kwargs: "dict(net_arch=[64, 64], value_net_arch=[64, 64])"
-
-InvertedDoublePendulumBulletEnv-v0:
-  <<: *bullet-mlp
+  buffer_size: 400
