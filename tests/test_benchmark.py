@@ -234,3 +234,37 @@ def test_local_engine_retries_a_killed_job_process(tmp_path: Path) -> None:
     (attempt,) = [json.loads(line) for line in failures_path(results).read_text(encoding="utf-8").splitlines()]
     assert attempt["attempt"] == 1 and attempt["error"] == "killed by signal 9"
     assert [r["key"] for r in load_records(results)] == [job.key]  # the second attempt's record, once
+
+
+@pytest.mark.cluster  # two drivers and two job processes: tens of seconds here (make test-cluster)
+def test_local_driver_stopped_by_sigterm_leaves_no_job_behind_and_resumes(tmp_path: Path) -> None:
+    import os
+    import signal
+    import time
+
+    results = tmp_path / "r.jsonl"
+    grid = ["--algos", "a2c", "--policies", "gaussian", "--envs", "Pendulum-v1", "--seeds", "0", "--timesteps", "4000"]
+    grid += ["--eval-freq", "1000", "--eval-episodes", "1", "--results", str(results), "--no-progress"]
+    command = [sys.executable, "-m", "sb3_pfpn.benchmark", "run", *grid]
+    driver = subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    child, deadline = None, time.monotonic() + 120
+    while child is None and driver.poll() is None and time.monotonic() < deadline:
+        for entry in Path("/proc").iterdir():
+            try:
+                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1]) if entry.name.isdigit() else 0
+                if ppid == driver.pid and b"sb3_pfpn.benchmark\x00job\x00" in (entry / "cmdline").read_bytes():
+                    child = int(entry.name)
+            except OSError:
+                continue
+        time.sleep(0.2)
+    assert child is not None
+    driver.send_signal(signal.SIGTERM)  # a scheduler stopping the driver
+    driver.communicate(timeout=120)
+    assert driver.returncode != 0
+    time.sleep(1.0)
+    with pytest.raises(ProcessLookupError):  # the job in flight was terminated with the driver
+        os.kill(child, 0)
+    assert load_records(results) == []
+    again = _cli("run", *grid, cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert "1 jobs to run, 0 already in" in again.stdout and len(load_records(results)) == 1

@@ -20,7 +20,9 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
+import signal
 import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -125,6 +127,17 @@ def _report(results: str, out_dir: str | None, command: str | None) -> None:
     print("curves:", ", ".join(str(p) for p in pngs))
 
 
+def _stop_on_sigterm() -> None:
+    """Make SIGTERM (a scheduler stopping the driver) stop a run as Ctrl-C does: jobs in flight are
+    terminated or cancelled, an embedded Ray instance is shut down, the results file stays valid."""
+
+    def stop(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    if threading.current_thread() is threading.main_thread():  # signal handlers live in the main thread
+        signal.signal(signal.SIGTERM, stop)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Parse the sub-command and run it."""
     parser = argparse.ArgumentParser(
@@ -200,6 +213,7 @@ def main(argv: list[str] | None = None) -> None:
         except json.JSONDecodeError as error:
             raise SystemExit(f"python -m sb3_pfpn.benchmark: error: --runtime-env is not valid JSON: {error}") from None
         grid = _grid(args)
+        _stop_on_sigterm()
         failed = run_jobs(
             grid,
             args.results,

@@ -237,13 +237,18 @@ def _run_local(
     options: dict[str, str | None],
     log_dir: Path,
 ) -> None:
-    """Each job as ``python -m sb3_pfpn.benchmark job`` (it appends its own record), ``workers`` at a time."""
+    """Each job as ``python -m sb3_pfpn.benchmark job`` (it appends its own record), ``workers`` at a time.
+
+    When the driver stops (Ctrl-C, SIGTERM), the job processes in flight are terminated, so a
+    restarted driver never runs a job twice at the same time.
+    """
+    import subprocess
+
     log_dir.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
+    processes: set[subprocess.Popen] = set()
 
     def launch(job: Job) -> Outcome:
-        import subprocess
-
         log = log_dir / (job.key.replace("/", "_") + ".log")
         attempt = driver.attempts.get(job.key, 0) + 1
         with log.open("w" if attempt == 1 else "a", encoding="utf-8") as f:
@@ -251,7 +256,10 @@ def _run_local(
                 f.write(f"\n===== attempt {attempt} =====\n")
                 f.flush()
             command = job.command(str(driver.results), threads=str(threads), device=device, **options)
-            code = subprocess.run(command, stdout=f, stderr=subprocess.STDOUT, env=env, check=False).returncode
+            process = subprocess.Popen(command, stdout=f, stderr=subprocess.STDOUT, env=env)
+            processes.add(process)
+            code = process.wait()
+            processes.discard(process)
         return {"ok": True, "record": None} if code == 0 else _log_outcome(code, log)
 
     with cf.ThreadPoolExecutor(max_workers=workers) as pool:
@@ -264,6 +272,8 @@ def _run_local(
             _drive(todo, driver, lambda job: pool.submit(launch, job), wait, lambda: workers, {})
         except BaseException:
             pool.shutdown(wait=False, cancel_futures=True)
+            for process in list(processes):
+                process.terminate()
             raise
 
 
