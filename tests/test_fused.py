@@ -46,6 +46,17 @@ def test_log_prob_matches_autograd(state_dependent: bool) -> None:
     assert th.autograd.gradcheck(fused.mixture_log_prob, inputs)
 
 
+def test_log_prob_of_a_sample_batch_reduces_broadcast_gradients() -> None:
+    """Scoring (S, B, m) points under a (B, m, n) mixture: gradients keep each input's shape."""
+    logits, loc, log_scale, _ = leaves(seed=7)
+    x = th.randn(4, B, M, dtype=th.float64, requires_grad=True)
+    inputs = (logits, loc, log_scale, x)
+    ours, plain = fused.mixture_log_prob(*inputs), plain_log_prob(*inputs)
+    th.testing.assert_close(ours, plain, **TOL)
+    for a, b in zip(grads(ours, inputs), grads(plain, inputs), strict=True):
+        th.testing.assert_close(a, b, **TOL)
+
+
 def test_log_prob_far_from_every_particle_is_finite() -> None:
     logits, loc, log_scale, _ = leaves()
     x = th.full((B, M), 1e4, dtype=th.float64, requires_grad=True)

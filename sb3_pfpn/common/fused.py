@@ -55,6 +55,7 @@ class _MixtureLogProb(th.autograd.Function):
         z = (x.unsqueeze(-1) - loc) * (-log_scale).exp()
         r, lse_joint = _softmax_parts(th.addcmul(logits - log_scale, z, z, value=-0.5))
         ctx.save_for_backward(w, r, z, log_scale, loc)
+        ctx.shapes = (logits.shape, x.shape)
         return (lse_joint - lse).squeeze(-1) - _HALF_LOG_2PI
 
     @staticmethod
@@ -63,11 +64,13 @@ class _MixtureLogProb(th.autograd.Function):
         w, r, z, log_scale, loc = ctx.saved_tensors
         g = grad.unsqueeze(-1)
         gr = g * r
-        grad_logits = gr - g * w if ctx.needs_input_grad[0] else None
+        logits_shape, x_shape = ctx.shapes
+        # every gradient is summed over the dimensions its input was broadcast along
+        grad_logits = (gr - g * w).sum_to_size(logits_shape) if ctx.needs_input_grad[0] else None
         grz = gr * z * (-log_scale).exp()  # d/d mu_k = r_k z_k / sigma_k
         grad_loc = _reduce_to(grz, loc) if ctx.needs_input_grad[1] else None
         grad_log_scale = _reduce_to(th.addcmul(-gr, gr * z, z), log_scale) if ctx.needs_input_grad[2] else None
-        grad_x = -grz.sum(dim=-1) if ctx.needs_input_grad[3] else None
+        grad_x = (-grz.sum(dim=-1)).sum_to_size(x_shape) if ctx.needs_input_grad[3] else None
         return grad_logits, grad_loc, grad_log_scale, grad_x
 
 
