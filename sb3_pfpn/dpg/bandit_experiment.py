@@ -33,7 +33,19 @@ from stable_baselines3.common.noise import NormalActionNoise
 from sb3_pfpn.dpg.dpg import DPG
 from sb3_pfpn.envs.bandit import ContinuousBanditEnv
 
-__all__ = ["LOG_Y_RANGE", "make_copdac_b", "run_copdac_b", "run_sac_b", "sac_b_gradient"]
+__all__ = [
+    "LOG_Y_RANGE",
+    "METHODS",
+    "copdac_b_theta",
+    "final_log_cost",
+    "make_copdac_b",
+    "run_config",
+    "run_copdac_b",
+    "run_sac_b",
+    "sac_b_gradient",
+    "subsample",
+    "sweep_configs",
+]
 
 #: SAC-B's log-variance ``y`` is clipped to this range (variance 1e-12 to 1e4) so that a run whose
 #: variance collapses stays finite; the paper gives no such detail.
