@@ -268,3 +268,24 @@ def test_local_driver_stopped_by_sigterm_leaves_no_job_behind_and_resumes(tmp_pa
     again = _cli("run", *grid, cwd=tmp_path)
     assert again.returncode == 0, again.stderr
     assert "1 jobs to run, 0 already in" in again.stdout and len(load_records(results)) == 1
+
+
+def test_compare_at_steps_reads_every_budget_off_its_curve() -> None:
+    from sb3_pfpn.benchmark.report import compare_at_steps, value_at
+
+    def record(label: str, seed: int, returns: list[float], resampled: int | None = None) -> dict:
+        curve = [{"timesteps": 20_000 * i, "mean_return": r} for i, r in enumerate(returns)]
+        rec = {"label": label, "job": {"env_id": "E-v0", "seed": seed}, "curve": curve}
+        if resampled is not None:
+            rec["particles"] = {"resampled_total": resampled}
+        return rec
+
+    long_run = record("a", 0, [0.0, 10.0, 20.0, 30.0, 40.0])  # 80k steps
+    short_runs = [record("b", s, [0.0, 5.0 * (s + 1), 7.0], resampled=s) for s in range(3)]  # 40k steps
+    assert value_at(long_run["curve"], 40_000) == 20.0 and value_at(long_run["curve"], 50_000) == 20.0
+    table = compare_at_steps([long_run, *short_runs, record("c", 0, [1.0])], 40_000)
+    rows = {line.split(" | ")[1]: line for line in table.splitlines()[2:]}
+    assert set(rows) == {"a", "b"}  # "c" stops before 40k: left out
+    assert "| 1 | 20.0 (20.0 to 20.0) | s0: 20 |" in rows["a"]
+    assert "| 3 | 7.0 (7.0 to 7.0) | s0: 7, s1: 7, s2: 7 |" in rows["b"] and rows["b"].endswith("| 0, 1, 2 |")
+    assert rows["a"].endswith("| n/a |")

@@ -188,3 +188,51 @@ def plot_curves(records: list[dict[str, Any]], out_dir: str | Path, prefix: str 
         plt.close(fig)
         written.append(target)
     return written
+
+
+def value_at(curve: list[dict[str, float]], steps: int) -> float:
+    """The evaluation return of a curve at ``steps`` (the last evaluation at or before it).
+
+    :param curve: ``[{"timesteps": t, "mean_return": r, ...}, ...]`` in increasing ``t``
+    :param steps: env steps
+    :return: the mean return of that evaluation
+    """
+    points = [p for p in curve if p["timesteps"] <= steps]
+    if not points:
+        raise ValueError(f"the curve has no evaluation at or before {steps} steps")
+    return float(points[-1]["mean_return"])
+
+
+def compare_at_steps(records: list[dict[str, Any]], steps: int) -> str:
+    """A markdown table comparing runs at equal steps (runs of different budgets read off their curves).
+
+    Per (env, label): seeds, deterministic evaluation return at ``steps`` (median, min to max, every
+    seed listed), area under the curve up to ``steps`` / steps (median), and, for PFPN records, the
+    resamplings that fired over the whole run.
+
+    :param records: runner records (any budgets of at least ``steps``)
+    :param steps: env steps to compare at
+    :return: the table
+    """
+    from sb3_pfpn.benchmark.run import auc
+
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    for r in records:
+        if r["curve"][-1]["timesteps"] >= steps:
+            groups[(r["job"]["env_id"], r["label"])].append(r)
+    lines = [
+        f"| env | policy | seeds | return at {steps // 1000}k, median (min to max) | per seed "
+        f"| AUC to {steps // 1000}k, median | resamplings per run |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for (env_id, label), rs in sorted(groups.items()):
+        rs = sorted(rs, key=lambda r: r["job"]["seed"])
+        values = [value_at(r["curve"], steps) for r in rs]
+        aucs = [auc([p for p in r["curve"] if p["timesteps"] <= steps]) for r in rs]
+        resampled = [str(r["particles"]["resampled_total"]) for r in rs if "particles" in r]
+        per_seed = ", ".join(f"s{r['job']['seed']}: {v:.0f}" for r, v in zip(rs, values, strict=True))
+        lines.append(
+            f"| {env_id} | {label} | {len(rs)} | {np.median(values):.1f} ({min(values):.1f} to {max(values):.1f}) "
+            f"| {per_seed} | {np.median(aucs):.1f} | {', '.join(resampled) if resampled else 'n/a'} |"
+        )
+    return "\n".join(lines) + "\n"
