@@ -142,9 +142,14 @@ class PFPNOnPolicyMixin:
         """
         if self.training or not called_from_collection(self):  # type: ignore[attr-defined]
             return super().forward(*args, **kwargs)  # type: ignore[misc]
-        self.action_net.maybe_resample(self.optimizer)  # type: ignore[attr-defined]
-        with self.action_net.tracking():
+        head = self.action_net
+        head.maybe_resample(self.optimizer)  # type: ignore[attr-defined]
+        flags = head._flags  # what head.tracking() sets, without a context manager on the per-step path
+        flags["tracking"] = True
+        try:
             return super().forward(*args, **kwargs)  # type: ignore[misc]
+        finally:
+            flags["tracking"] = False
 
     def set_training_mode(self, mode: bool) -> None:
         """SB3's switch; entering a gradient phase arms the next collection-time resampling."""
