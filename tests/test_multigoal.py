@@ -23,7 +23,7 @@ from sb3_pfpn.experiments.multigoal import (
     run_experiment,
     start_marginals,
 )
-from sb3_pfpn.experiments.multigoal_report import write_report
+from sb3_pfpn.experiments.multigoal_report import start_modes, write_report
 
 ENV_2D, ENV_1D = "sb3_pfpn/MultiGoal-v0", "sb3_pfpn/MultiGoal1D-v0"
 
@@ -122,6 +122,17 @@ def test_discrete_marginals_are_bin_probabilities() -> None:
     assert marg["kind"] == "mass" and len(marg["x"]) == 10
     assert marg["x"][0] == -1.0 and marg["x"][-1] == 1.0
     assert np.allclose(np.sum(marg["p"], axis=1), 1.0, atol=1e-5)
+
+
+def test_start_modes_of_factorised_densities() -> None:
+    one = [0.0, 1.0, 3.0, 1.0, 0.0]
+    two = [1.0, 4.0, 1.0, 0.5, 2.0]  # peaks 4 and 2 (the edge counts: its outer neighbour is -inf)
+    assert start_modes({"p": [one, one]}) == 1
+    assert start_modes({"p": [two, two]}) == 4  # the outer product of two bimodal marginals
+    assert start_modes({"p": [two, one]}) == 2
+    assert start_modes({"p": [two]}) == 2
+    # modes under 10% of the highest (16) do not count: 4 * 0.2 = 0.8 and 0.2 * 0.2 = 0.04 < 1.6
+    assert start_modes({"p": [[1.0, 4.0, 1.0, 0.1, 0.2], [1.0, 4.0, 1.0, 0.1, 0.2]]}) == 1
 
 
 class _Scripted:

@@ -22,7 +22,7 @@ from sb3_pfpn.envs.multigoal import GOALS_1D, GOALS_2D
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-__all__ = ["summarise", "write_report"]
+__all__ = ["start_modes", "summarise", "write_report"]
 
 #: Rollouts at the end of training that the "final training return" averages.
 LAST_ROLLOUTS = 10
@@ -41,6 +41,27 @@ def _mean_sd(values: list[float]) -> str:
     if len(values) < 2:
         return f"{values[0]:.3f}" if values else "-"
     return f"{statistics.mean(values):.3f} ± {statistics.stdev(values):.3f}"
+
+
+def start_modes(marg: dict[str, Any], rel: float = 0.1) -> int:
+    """Modes of the start-state action distribution: grid points (bins for DISCRETE) that are a
+    local maximum of the joint density (probability) over their neighbours, at least ``rel`` times
+    the largest value.
+
+    :param marg: a record's ``start_marginals``, ``p`` of shape ``(m, G)``, ``m`` in {1, 2}
+    :param rel: smallest mode height relative to the highest
+    :return: the number of modes
+    """
+    p = np.asarray(marg["p"], dtype=np.float64)
+    z = p[0] if len(p) == 1 else p[1][:, None] * p[0][None, :]
+    padded = np.pad(z, 1, constant_values=-np.inf)
+    peak = z >= rel * z.max()
+    for shift in np.ndindex(*(3,) * z.ndim):
+        if all(s == 1 for s in shift):
+            continue
+        window = tuple(slice(s, s + n) for s, n in zip(shift, z.shape, strict=True))
+        peak &= z >= padded[window]
+    return int(peak.sum())
 
 
 def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
@@ -63,6 +84,7 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
             ],
             "eval_return": [r["stochastic"]["mean_return"] for r in runs],
             "success": [round(1 - r["stochastic"]["unreached"] / r["stochastic"]["episodes"], 4) for r in runs],
+            "start_modes": [start_modes(r["start_marginals"]) for r in runs],
             "distinct_goals": [r["stochastic"]["distinct_goals"] for r in runs],
             "distinct_goals_5pct": [r["stochastic"]["distinct_goals_5pct"] for r in runs],
             "goal_counts": [r["stochastic"]["goal_counts"] for r in runs],
@@ -74,6 +96,9 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
         }
         if policy == "pfpn":
             out[policy]["resampled_total"] = [r.get("particles", {}).get("resampled_total") for r in runs]
+            out[policy]["particle_std_median"] = [
+                round(float(np.median(r["particles"]["std"])), 4) if "particles" in r else None for r in runs
+            ]
     return out
 
 
@@ -96,12 +121,15 @@ def _markdown(records: list[dict[str, Any]], summary: dict[str, Any], goals: tup
         "",
         f"Final training return = mean episode return of the last {LAST_ROLLOUTS} rollouts (stochastic "
         f"policy); eval = {n_eval} stochastic episodes from the start state after training; distinct goals = "
-        "goals reached by at least one of them (>= 5%: by at least 5% of them); deterministic = the goal the "
-        "one deterministic rollout ends in (the env is deterministic). Mean ± sd over seeds.",
+        "goals reached by at least one of them (>= 5%: by at least 5% of them); start-state modes = local "
+        "maxima of the action density (DISCRETE: of the bin probabilities) at the start state that reach 10% "
+        "of its maximum; deterministic = the goal the one deterministic rollout ends in (the env is "
+        "deterministic). Mean ± sd over seeds.",
         "",
-        "| policy | seeds | final train return | eval return | success | distinct goals per seed "
-        "| distinct (>= 5%) per seed | deterministic goal per seed | train wall s (median) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| policy | seeds | final train return | eval return | success | start-state modes per seed "
+        "| distinct goals per seed | distinct (>= 5%) per seed | deterministic goal per seed "
+        "| train wall s (median) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     names = _goal_names(goals)
     for policy, s in summary.items():
@@ -109,7 +137,8 @@ def _markdown(records: list[dict[str, Any]], summary: dict[str, Any], goals: tup
         lines.append(
             f"| {LABELS.get(policy, policy)} | {len(s['seeds'])} | {_mean_sd(s['final_train_return'])} "
             f"| {_mean_sd(s['eval_return'])} | {_mean_sd(s['success'])} "
-            f"| {' '.join(map(str, s['distinct_goals']))} | {' '.join(map(str, s['distinct_goals_5pct']))} "
+            f"| {' '.join(map(str, s['start_modes']))} | {' '.join(map(str, s['distinct_goals']))} "
+            f"| {' '.join(map(str, s['distinct_goals_5pct']))} "
             f"| {det} | {statistics.median(s['train_wall_s']):.0f} |"
         )
     lines += ["", f"Stochastic episodes ending in each goal ({', '.join(names)}; rest: cut at 10 steps):", ""]
@@ -118,7 +147,12 @@ def _markdown(records: list[dict[str, Any]], summary: dict[str, Any], goals: tup
         for seed, counts, none in zip(s["seeds"], s["goal_counts"], s["unreached"], strict=True):
             lines.append(f"| {LABELS.get(policy, policy)} | {seed} | " + " | ".join(map(str, counts)) + f" | {none} |")
     if "pfpn" in summary:
-        lines += ["", f"PFPN particles resampled in all, per seed: {summary['pfpn']['resampled_total']}."]
+        pfpn = summary["pfpn"]
+        lines += [
+            "",
+            f"PFPN particles resampled in all, per seed: {pfpn['resampled_total']}; median particle std at the "
+            f"end, per seed: {pfpn['particle_std_median']} (at initialisation: one spacing, 2/9 = 0.222).",
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -177,7 +211,8 @@ def _density_figure(groups: dict[str, list[dict[str, Any]]], goals: Any, path: P
     for ax in axes.flat:
         if not ax.has_data():
             ax.axis("off")
-    fig.suptitle("Action distribution at the start state\n(colour scale per panel; red: goals, radius 0.1)", fontsize=9)
+    legend = "red: goals (episodes end within sqrt(0.1))" if one_d else "colour scale per panel; red: goals, radius 0.1"
+    fig.suptitle(f"Action distribution at the start state\n({legend})", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
