@@ -167,7 +167,10 @@ def main(argv: list[str] | None = None) -> None:
             run = run_td3 if args.algo == "td3" else run_default
             record = {**run(env_id, seed, args.steps, args.eval_episodes), "machine": machine_info()}
             append_record(Path(args.out), record)
-            print({k: record[k] for k in ("env", "seed", "diverged", "n_updates", "final_return", "wall_s")}, flush=True)
+            print(
+                {k: record.get(k) for k in ("algo", "env", "seed", "diverged", "n_updates", "final_return", "wall_s")},
+                flush=True,
+            )
 
 
 if __name__ == "__main__":
