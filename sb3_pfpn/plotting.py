@@ -310,7 +310,7 @@ def collect_states(
     policy.set_training_mode(False)
     obs = env.reset()
     seen: list[Any] = []
-    with th.random.fork_rng(devices=[]):
+    with th.random.fork_rng(devices=[]), th.no_grad():
         th.manual_seed(seed)
         for _ in range(n_steps):
             seen.append(obs)
