@@ -7,7 +7,9 @@ budgets in the text; here, and only when the variable is set,
 - ``SB3_PFPN_DOCS_MAX_STEPS``: every ``learn(total_timesteps)`` of SB3 / sb3-contrib / sb3_pfpn
   algorithms runs at most this many steps;
 - ``SB3_PFPN_DOCS_MAX_EPISODES``: ``evaluate_policy`` runs at most this many episodes;
-- ``SB3_PFPN_DOCS_MAX_TRIALS``: an Optuna ``study.optimize`` runs at most this many trials.
+- ``SB3_PFPN_DOCS_MAX_TRIALS``: an Optuna ``study.optimize`` runs at most this many trials;
+- ``SB3_PFPN_DOCS_MAX_SEEDS``: a benchmark grid (``sb3_pfpn.benchmark.grid.expand_grid``, a grid
+  file's ``GridSpec.jobs``) keeps the jobs of its first this many seeds.
 
 The same :func:`install` serves the in-process Python blocks.
 """
@@ -15,7 +17,11 @@ The same :func:`install` serves the in-process Python blocks.
 from __future__ import annotations
 
 import functools
+import importlib.abc
+import importlib.machinery
+import importlib.util
 import os
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -33,6 +39,45 @@ def _capped(function: Callable[..., Any], name: str, position: int, limit: int) 
 
     wrapper.__docs_budget__ = True  # type: ignore[attr-defined]
     return wrapper
+
+
+def _first_seeds(function: Callable[..., Any], limit: int) -> Callable[..., Any]:
+    """A function returning benchmark jobs, keeping only the jobs of the first ``limit`` distinct seeds."""
+
+    @functools.wraps(function)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        jobs = function(*args, **kwargs)
+        seeds = list(dict.fromkeys(job.seed for job in jobs))[:limit]
+        return [job for job in jobs if job.seed in seeds]
+
+    wrapper.__docs_budget__ = True  # type: ignore[attr-defined]
+    return wrapper
+
+
+def _after_import(name: str, callback: Callable[[Any], None]) -> None:
+    """Call ``callback(module)`` once module ``name`` is imported (now, if it already is)."""
+    if name in sys.modules:
+        callback(sys.modules[name])
+        return
+
+    class Hook(importlib.abc.MetaPathFinder):
+        def find_spec(self, fullname: str, path: Any, target: Any = None) -> importlib.machinery.ModuleSpec | None:
+            if fullname != name:
+                return None
+            sys.meta_path.remove(self)
+            spec = importlib.util.find_spec(fullname)
+            if spec is None or spec.loader is None:
+                return spec
+            exec_module = spec.loader.exec_module
+
+            def exec_and_patch(module: Any) -> None:
+                exec_module(module)
+                callback(module)
+
+            spec.loader.exec_module = exec_and_patch  # type: ignore[method-assign]
+            return spec
+
+    sys.meta_path.insert(0, Hook())
 
 
 def install(setattr_: Callable[[Any, str, Any], None] = setattr) -> None:
@@ -56,6 +101,17 @@ def install(setattr_: Callable[[Any, str, Any], None] = setattr) -> None:
             capped = _capped(evaluation.evaluate_policy, "n_eval_episodes", 2, int(episodes))
             setattr_(evaluation, "evaluate_policy", capped)
             setattr_(callbacks, "evaluate_policy", capped)  # EvalCallback imported it before this ran
+    seeds = os.environ.get("SB3_PFPN_DOCS_MAX_SEEDS")
+    if seeds:
+
+        def cap_seeds(owner: Any, name: str) -> None:
+            function = getattr(owner, name, None)
+            if function is not None and not getattr(function, "__docs_budget__", False):
+                setattr_(owner, name, _first_seeds(function, int(seeds)))
+
+        # Not imported here: importing sb3_pfpn first would hide a missing `--gym-packages sb3_pfpn`.
+        _after_import("sb3_pfpn.benchmark.grid", lambda grid: cap_seeds(grid, "expand_grid"))
+        _after_import("sb3_pfpn.benchmark.gridfile", lambda gridfile: cap_seeds(getattr(gridfile, "GridSpec", None), "jobs"))
     trials = os.environ.get("SB3_PFPN_DOCS_MAX_TRIALS")
     if trials:
         try:
