@@ -7,20 +7,18 @@
 #   python -m sb3_pfpn.zoo.train --algo dpg --env MountainCarContinuous-v0 \
 #       --gym-packages sb3_pfpn --conf-file zoo_hyperparams/dpg.yml
 #
-# Where the values come from. NOTHING HERE HAS BEEN TUNED BY THIS PROJECT, and the zoo has no
-# DPG entries to start from:
+# Where the values come from (the zoo has no DPG entries to start from):
 #
 # - Pendulum-v1, MountainCarContinuous-v0, sb3_pfpn/PuddleWorld-v0: the paper's section 5.2
-#   setting, a linear actor and baseline on tile-coded features (`LinearPolicy` + `TileCoding`),
-#   incremental COPDAC-Q, with the values of scripts/dpg_standard_tasks.py: 8 tilings of 6
-#   tiles per dimension, alpha_theta 1e-3, alpha_w 1e-2, alpha_v 1e-2 (DPG's defaults),
-#   behaviour noise N(0, 0.1^2) in SB3's scaled action space (DPG's default, written out),
-#   rewards normalised and observations not (the tiles need the raw ranges), gamma 0.99
-#   (0.999 for the puddle world). These step sizes are UNTUNED: in the preliminary run
-#   (benchmarks/results/dpg_tasks.md: 3 seeds, 30k steps) COPDAC-Q learned neither mountain
-#   car (return about 0: the car never reaches the goal) nor pendulum (about -1260) nor the
-#   puddle world (about -5000: episodes run into the 5000-step limit). n_timesteps is the
-#   script's default budget (50k). The paper's own step sizes are not known to us.
+#   setting, a linear actor and baseline on tile-coded features (`LinearPolicy` + `TileCoding`,
+#   8 tilings of 6 tiles per dimension), incremental COPDAC-Q, behaviour noise std 0.5 of the
+#   half-range, raw rewards, gamma 0.99 (0.999 puddle world), with the step sizes that
+#   scripts/dpg_standard_tasks.py selected per task (benchmarks/results/dpg_paper_tasks.md,
+#   2026-12-15: 30k steps, selected on 2 seeds, reported on 10). They are the best of a small grid,
+#   not settings that solve the tasks: at 30k steps COPDAC-Q reached the mountain-car goal in 1 of
+#   10 report seeds and the puddle-world goal in 1 of 10, and did not learn pendulum. The sweep cut
+#   episodes at 5000 steps; these entries keep gymnasium's limits (999 and 200 steps; the puddle
+#   world's registration has 5000).
 # - sb3_pfpn/ContinuousBandit-v0 (m = 10), ContinuousBandit25-v0, ContinuousBandit50-v0: the
 #   paper's section 5.1 COPDAC-B as in sb3_pfpn/dpg/bandit_experiment.py (make_copdac_b): linear
 #   actor without bias (mu = theta), least-squares critic refitted on each batch of 2m steps
@@ -37,26 +35,29 @@
 
 # --- the paper's section 5.2: linear actor on tile coding -----------------------------------
 MountainCarContinuous-v0: &tile-coded
-  n_timesteps: !!float 5e4
+  n_timesteps: !!float 3e4
   policy: 'LinearPolicy'
-  normalize: "dict(norm_obs=False, norm_reward=True)"
   variant: 'copdac_q'
   natural: false
   incremental: true
   alpha_theta: !!float 1e-3
-  alpha_w: !!float 1e-2
-  alpha_v: !!float 1e-2
+  alpha_w: 1.0
+  alpha_v: 1.0
   gamma: 0.99
   noise_type: 'normal'
-  noise_std: 0.1
+  noise_std: 0.5
   policy_kwargs: "dict(features_extractor_class='TileCoding',
                        features_extractor_kwargs=dict(n_tilings=8, n_tiles=6))"
 
 Pendulum-v1:
   <<: *tile-coded
+  alpha_w: 0.1
+  alpha_v: 0.1
 
 sb3_pfpn/PuddleWorld-v0:
   <<: *tile-coded
+  alpha_w: 0.01
+  alpha_v: 0.01
   gamma: 0.999
 
 # --- the paper's section 5.1: COPDAC-B on the quadratic bandit ------------------------------
