@@ -88,11 +88,23 @@ class MultiGoalEnv(gym.Env):
         return self.noise * self.np_random.standard_normal(self.position.shape)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        """Start at the origin (plus noise when ``noise`` > 0).
+
+        :param seed: seeds the noise generator
+        :param options: unused
+        :return: the position ``(d,)`` as float32 and the info dict
+        """
         super().reset(seed=seed)
         self.position = np.clip(np.zeros(self.goals.shape[1]) + self._noise(), -1.0, 1.0)
         return self.position.astype(np.float32), self._info()
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """Move by the clipped action, clip the position, pay the nearest goal's cost.
+
+        :param action: displacement ``(d,)``, clipped to ``[-1, 1]^d``
+        :return: position ``(d,)``, ``-cost``, whether ``cost < threshold``, ``False`` (the time
+            limit is the registration's ``max_episode_steps``), info
+        """
         move = np.clip(np.asarray(action, dtype=np.float64).reshape(self.position.shape), -1.0, 1.0)
         self.position = np.clip(self.position + move + self._noise(), -1.0, 1.0)
         info = self._info()

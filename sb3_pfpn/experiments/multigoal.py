@@ -50,8 +50,10 @@ from sb3_pfpn.common.distributions import PFPNDistribution
 from sb3_pfpn.common.policies import PFPNActorCriticPolicy
 
 __all__ = [
+    "NET_KWARGS",
     "POLICIES",
     "PPO_KWARGS",
+    "RESAMPLE_INTERVAL",
     "RolloutCurve",
     "goal_rollouts",
     "run_experiment",
