@@ -25,7 +25,8 @@
 #   (`critic: 'lstsq'`, `incremental: false`), natural actor step, the 2m steps of a batch as 2m
 #   parallel bandits (`n_envs: 2m`, `train_freq: 1`), 20k steps. alpha_theta and sigma_beta are
 #   the configs selected by scripts/bandit_reproduction.py (benchmarks/results/bandit.md, 5 runs,
-#   2026-12-15): sigma_beta^2 = 1e-4 (noise_std = sigma_beta / bound = 0.01 / 10) for every m.
+#   2026-12-15): sigma_beta^2 = 1e-6 (noise_std = sigma_beta / bound = 0.001 / 10) for every m
+#   (the smallest variance of the grid).
 #   Two differences from that script: YAML cannot set theta_0 = 0 (the actor starts at PyTorch's
 #   default init, so the initial cost differs), and the problem seed is the env's default 0
 #   whatever the run seed (pass `--env-kwargs problem_seed:1` to change it).
@@ -74,12 +75,12 @@ sb3_pfpn/ContinuousBandit-v0: &bandit
   learning_starts: 0
   buffer_size: 80
   noise_type: 'normal'
-  noise_std: 0.001                # sigma_beta = 0.01 in action units (bound 10)
+  noise_std: 0.0001               # sigma_beta = 0.001 in action units (bound 10)
   policy_kwargs: "dict(actor_bias=False)"
 
 sb3_pfpn/ContinuousBandit25-v0:
   <<: *bandit
-  alpha_theta: 0.1                # selected for m = 25
+  alpha_theta: 0.3                # selected for m = 25
   n_envs: 50
   batch_size: 50
   buffer_size: 200
