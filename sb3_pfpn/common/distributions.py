@@ -70,16 +70,14 @@ class PFPNDistribution(Distribution):
         """The highest-weight particle's mean ``(B, m)``."""
         return self.distribution.mode
 
-    def actions_from_params(  # type: ignore[override]
+    def actions_from_params(
         self, logits: th.Tensor, loc: th.Tensor, log_std: th.Tensor, deterministic: bool = False
     ) -> th.Tensor:
         """Actions ``(B, m)`` from the mixture parameters."""
         self.proba_distribution(logits, loc, log_std)
         return self.get_actions(deterministic=deterministic)
 
-    def log_prob_from_params(  # type: ignore[override]
-        self, logits: th.Tensor, loc: th.Tensor, log_std: th.Tensor
-    ) -> tuple[th.Tensor, th.Tensor]:
+    def log_prob_from_params(self, logits: th.Tensor, loc: th.Tensor, log_std: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Sampled actions ``(B, m)`` and their log-densities ``(B,)``."""
         actions = self.actions_from_params(logits, loc, log_std)
         return actions, self.log_prob(actions)

@@ -50,7 +50,7 @@ def _reduce_to(grad: th.Tensor, like: th.Tensor) -> th.Tensor:
 
 class _MixtureLogProb(th.autograd.Function):
     @staticmethod
-    def forward(ctx: FunctionCtx, logits: th.Tensor, loc: th.Tensor, log_scale: th.Tensor, x: th.Tensor) -> th.Tensor:
+    def forward(ctx: Any, logits: th.Tensor, loc: th.Tensor, log_scale: th.Tensor, x: th.Tensor) -> th.Tensor:
         w, lse = _softmax_parts(logits)
         z = (x.unsqueeze(-1) - loc) * (-log_scale).exp()
         r, lse_joint = _softmax_parts(th.addcmul(logits - log_scale, z, z, value=-0.5))
@@ -113,8 +113,8 @@ def weight_entropy(logits: th.Tensor) -> th.Tensor:
 
 class _StraightThroughSample(th.autograd.Function):
     @staticmethod
-    def forward(  # type: ignore[override]
-        ctx: FunctionCtx,
+    def forward(
+        ctx: Any,
         logits: th.Tensor,
         loc: th.Tensor,
         scale: th.Tensor,
@@ -184,7 +184,7 @@ def straight_through_sample(
 
 class _StraightThroughMode(th.autograd.Function):
     @staticmethod
-    def forward(ctx: FunctionCtx, logits: th.Tensor, loc: th.Tensor, squash: bool) -> th.Tensor:  # type: ignore[override]
+    def forward(ctx: Any, logits: th.Tensor, loc: th.Tensor, squash: bool) -> th.Tensor:
         w, _ = _softmax_parts(logits)
         f = th.tanh(loc) if squash else loc
         f = f.expand(logits.shape)

@@ -29,6 +29,8 @@ __all__ = ["ParticleMixture", "kl_particle_mixtures", "log_softmax", "softmax", 
 
 _LOG_2 = math.log(2.0)
 _EMPTY = th.Size()
+#: What torch's ``Distribution`` methods accept as a shape.
+_Shape = th.Size | list[int] | tuple[int, ...]
 
 
 #: From this many elements on, the softmaxes over the (short) particle axis are written out:
@@ -119,7 +121,7 @@ class ParticleMixture(Distribution):
         super().__init__(batch_shape, event_shape, validate_args=validate_args)
 
     @constraints.dependent_property(is_discrete=False, event_dim=1)
-    def support(self) -> constraints.Constraint:  # type: ignore[override]
+    def support(self) -> constraints.Constraint:
         """``(-1, 1)^m`` when squashed, else ``R^m``."""
         if self.squash:
             return constraints.independent(constraints.interval(-1.0, 1.0), 1)
@@ -184,7 +186,7 @@ class ParticleMixture(Distribution):
     def _expanded(self, t: th.Tensor) -> th.Tensor:
         return t.expand(self.logits.shape)
 
-    def sample_indices(self, sample_shape: th.Size = _EMPTY) -> th.Tensor:
+    def sample_indices(self, sample_shape: _Shape = _EMPTY) -> th.Tensor:
         """Draw a particle index per dimension (inverse-CDF draw, an exact categorical draw).
 
         :param sample_shape: leading sample shape
@@ -192,7 +194,7 @@ class ParticleMixture(Distribution):
         """
         return self._draw_indices(sample_shape).squeeze(-1)
 
-    def _draw_indices(self, sample_shape: th.Size) -> th.Tensor:
+    def _draw_indices(self, sample_shape: _Shape) -> th.Tensor:
         """Inverse-CDF particle indices, ``(*sample_shape, *batch, m, 1)`` (no gradient)."""
         cdf = self.weights.detach().cumsum(dim=-1)
         shape = th.Size(sample_shape) + cdf.shape[:-1] + (1,)
@@ -202,7 +204,7 @@ class ParticleMixture(Distribution):
         # the first index whose cdf reaches u; the clamp guards the float round-off of cdf[-1] < 1
         return th.searchsorted(cdf.contiguous(), u).clamp_max_(self.n_particles - 1)
 
-    def sample_pre_tanh(self, sample_shape: th.Size = _EMPTY) -> th.Tensor:
+    def sample_pre_tanh(self, sample_shape: _Shape = _EMPTY) -> th.Tensor:
         """Draw the pre-tanh value: particle ``k ~ Cat(w)``, then ``mu_k + sigma_k * eps``.
 
         Every particle gets a normal draw and the chosen one is kept: fewer (and cheaper) tensor
@@ -219,12 +221,12 @@ class ParticleMixture(Distribution):
             x_all = th.addcmul(self.loc.detach(), self.scale.detach(), eps)
             return x_all.gather(-1, idx).squeeze(-1)
 
-    def sample(self, sample_shape: th.Size = _EMPTY) -> th.Tensor:
+    def sample(self, sample_shape: _Shape = _EMPTY) -> th.Tensor:
         """Draw actions, ``(*sample_shape, *batch, m)`` (``tanh``-ed when squashed)."""
         x = self.sample_pre_tanh(sample_shape)
         return th.tanh(x) if self.squash else x
 
-    def rsample_with_pre_tanh(self, sample_shape: th.Size = _EMPTY, temperature: float = 1.0) -> tuple[th.Tensor, th.Tensor]:
+    def rsample_with_pre_tanh(self, sample_shape: _Shape = _EMPTY, temperature: float = 1.0) -> tuple[th.Tensor, th.Tensor]:
         """Reparameterised draw: Gumbel-softmax, hard forward, straight-through backward.
 
         With Gumbel noise ``g`` and ``y = softmax((logits + g) / temperature)``, the one-hot
@@ -254,7 +256,7 @@ class ParticleMixture(Distribution):
         shape = th.Size(sample_shape) + self.logits.shape
         return fused.straight_through_sample(self.logits, self.loc, self.scale, shape, temperature, self.squash)
 
-    def rsample(self, sample_shape: th.Size = _EMPTY) -> th.Tensor:
+    def rsample(self, sample_shape: _Shape = _EMPTY) -> th.Tensor:
         """Reparameterised actions at temperature 1, see :meth:`rsample_with_pre_tanh`."""
         return self.rsample_with_pre_tanh(sample_shape)[0]
 
@@ -301,7 +303,7 @@ class ParticleMixture(Distribution):
         second = (w * (self.scale**2 + self.loc**2)).sum(dim=-1)
         return second - self.mean**2
 
-    def expand(self, batch_shape: th.Size, _instance: ParticleMixture | None = None) -> ParticleMixture:
+    def expand(self, batch_shape: _Shape, _instance: ParticleMixture | None = None) -> ParticleMixture:
         """Expand the batch shape (torch's ``Distribution.expand`` contract)."""
         shape = th.Size(batch_shape) + self.logits.shape[-2:]
         return ParticleMixture(

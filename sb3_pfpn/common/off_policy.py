@@ -92,8 +92,8 @@ class PFPNSquashedActorMixin(_ParticleActorMixin):
     """
 
     def __init__(self, *args: Any, particle_options: ParticleOptions, temperature: float = 1.0, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)  # type: ignore[call-arg]
-        del self.mu, self.log_std  # the Gaussian layers
+        super().__init__(*args, **kwargs)
+        del self.mu, self.log_std  # type: ignore[attr-defined]  # the Gaussian layers
         self._add_head(particle_options)
         self.temperature = temperature
 
@@ -123,8 +123,8 @@ class PFPNDeterministicActorMixin(_ParticleActorMixin):
     """
 
     def __init__(self, *args: Any, particle_options: ParticleOptions, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)  # type: ignore[call-arg]
-        del self.mu  # the deterministic MLP ending in tanh
+        super().__init__(*args, **kwargs)
+        del self.mu  # type: ignore[attr-defined]  # the deterministic MLP ending in tanh
         self.latent_pi = nn.Sequential(*create_mlp(self.features_dim, -1, self.net_arch, self.activation_fn))  # type: ignore[attr-defined]
         self._add_head(particle_options)
 

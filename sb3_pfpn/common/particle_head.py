@@ -18,6 +18,7 @@ import contextlib
 import sys
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
+from types import FrameType
 from typing import Any
 
 import numpy as np
@@ -517,7 +518,7 @@ class ParticleHead(nn.Module):
 _ACTING_CALLS = frozenset({"_sample_action", "_wrapped_call_impl", "_call_impl", "forward", "predict"})
 
 
-def called_from_collection(policy: nn.Module, depth: int = 8) -> bool:
+def called_from_collection(policy: object, depth: int = 8) -> bool:
     """Whether the caller chain is an SB3 algorithm's ``collect_rollouts`` acting with ``policy``.
 
     Acting steps inside ``learn()`` and a ``predict()`` or ``evaluate_policy`` call outside it go
@@ -530,7 +531,7 @@ def called_from_collection(policy: nn.Module, depth: int = 8) -> bool:
     :param depth: frames to look up
     :return: True inside an acting call of ``collect_rollouts`` of an algorithm whose ``policy`` is ``policy``
     """
-    frame = sys._getframe(2)
+    frame: FrameType | None = sys._getframe(2)
     child = ""
     for _ in range(depth):
         if frame is None:

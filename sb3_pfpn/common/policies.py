@@ -143,7 +143,7 @@ class PFPNOnPolicyMixin:
         if self.training or not called_from_collection(self):  # type: ignore[attr-defined]
             return super().forward(*args, **kwargs)  # type: ignore[misc]
         head = self.action_net
-        head.maybe_resample(self.optimizer)  # type: ignore[attr-defined]
+        head.maybe_resample(self.optimizer)
         flags = head._flags  # what head.tracking() sets, without a context manager on the per-step path
         flags["tracking"] = True
         try:
@@ -162,14 +162,14 @@ class PFPNOnPolicyMixin:
 
         :return: number of particles rewritten
         """
-        return self.action_net.resample_particles(self.optimizer).count  # type: ignore[attr-defined]
+        return self.action_net.resample_particles(self.optimizer).count
 
     def get_particles(self) -> tuple[th.Tensor, th.Tensor]:
         """Particle means and stds, each ``(m, n)`` (detached copies)."""
         return self.action_net.loc.detach().clone(), self.action_net.std.detach().clone()
 
 
-class PFPNActorCriticPolicy(PFPNOnPolicyMixin, ActorCriticPolicy):
+class PFPNActorCriticPolicy(PFPNOnPolicyMixin, ActorCriticPolicy):  # type: ignore[misc]  # narrower action_net/action_dist
     """Actor-critic policy (PPO, A2C, TRPO) whose actor is a Particle Filtering Policy Network.
 
     See :class:`PFPNOnPolicyMixin` for the arguments.
