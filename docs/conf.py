@@ -66,6 +66,8 @@ nitpick_ignore_regex = [
     (r"py:.*", r"(Schedule|GymEnv|PyTorchObs|MaybeCallback|ReplayBuffer|ActionNoise|VecEnv|BaseFeaturesExtractor)"),
     # Private bases that show-inheritance names.
     (r"py:class", r".*\._\w+"),
+    # A TypeVar in a return annotation and an undocumented base class of the DPG baselines.
+    (r"py:class", r"sb3_pfpn\.common\.distributions\.SelfPFPNDistribution|sb3_pfpn\.dpg\.baselines\.LinearLearner"),
 ]
 if OFFLINE:
     nitpick_ignore_regex.append((r"py:.*", _EXTERNAL + r"(\..+)?"))

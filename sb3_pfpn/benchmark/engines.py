@@ -13,9 +13,9 @@ sb3_pfpn.benchmark run``):
 
 ``local`` runs each job as its own process on this machine (``python -m sb3_pfpn.benchmark job``),
 which appends its record to the results file under a file lock, as before. ``ray`` runs each job
-as a Ray task (:func:`ray.remote` with ``num_cpus``/``num_gpus``) that *returns* its record; only
+as a Ray task (``ray.remote`` with ``num_cpus``/``num_gpus``) that *returns* its record; only
 the driver appends, so the machines need no shared file system. A task whose worker process or
-node dies is rescheduled by Ray itself (``max_retries``, :data:`SYSTEM_RETRIES` times, Ray's
+node dies is rescheduled by Ray itself (``max_retries``, ``SYSTEM_RETRIES`` times, Ray's
 convention for system failures); the driver appends a key once, however often a result for it
 arrives.
 """

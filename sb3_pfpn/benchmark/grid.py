@@ -73,8 +73,8 @@ POLICY_FAMILIES: dict[str, tuple[str, tuple[str, ...], str | None]] = {
 class Job:
     """One training run of the grid.
 
-    :param algo: ``ppo``, ``a2c`` or ``sac`` (a key of :data:`ALGO_SETTINGS`)
-    :param family: ``gaussian``, ``discrete`` or ``pfpn`` (a key of :data:`POLICY_FAMILIES`)
+    :param algo: ``ppo``, ``a2c`` or ``sac`` (a key of ``ALGO_SETTINGS``)
+    :param family: ``gaussian``, ``discrete`` or ``pfpn`` (a key of ``POLICY_FAMILIES``)
     :param env_id: gymnasium env id
     :param seed: training seed (the eval env uses ``seed + 10_000``)
     :param timesteps: training env steps

@@ -83,7 +83,7 @@ class PFPNSquashedActorMixin(_ParticleActorMixin):
     """Stochastic PFPN actor for the SAC family; put it before the SB3 ``Actor`` in the bases.
 
     The parent actor is built as usual (its latent MLP, batch-renorm layers and all); its
-    Gaussian ``mu``/``log_std`` layers are then replaced by a :class:`ParticleHead`.
+    Gaussian ``mu``/``log_std`` layers are then replaced by a :class:`~sb3_pfpn.common.particle_head.ParticleHead`.
 
     :param args: the SB3 actor's arguments
     :param particle_options: the PFPN knobs

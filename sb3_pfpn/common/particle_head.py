@@ -414,7 +414,7 @@ class ParticleHead(nn.Module):
         ``t`` are copied to ``j`` and ``log(c + 1)`` is subtracted from both biases, ``c`` being
         the number of dead particles that chose ``t``, so the target's mass is shared between it
         and its copies. Every value is read before any is written. With ``reset_moments`` every
-        revived entry gets its target's optimizer moments (:meth:`_copy_moments`).
+        revived entry gets its target's optimizer moments (``_copy_moments``).
 
         :param optimizer: optimizer holding this head's parameters (may be None)
         :return: what was rewritten (``plan.count`` particles)

@@ -1,6 +1,6 @@
 """The DPG paper's continuous-bandit experiment (Silver et al. 2014, section 5.1), by the paper's protocol.
 
-- **COPDAC-B** is the package's own :class:`~sb3_pfpn.dpg.DPG`: ``LinearPolicy`` on the constant
+- **COPDAC-B** is the package's own ``sb3_pfpn.DPG``: ``LinearPolicy`` on the constant
   state without bias (``mu = theta``), behaviour ``N(theta, sigma_beta^2 I)``, least-squares critic
   (``critic="lstsq"``) of the reward on ``[a - theta, 1, 1]`` refitted on each batch of ``2m`` steps,
   one actor step per batch. The ``2m`` steps of a batch run as ``2m`` parallel one-step bandits
@@ -53,7 +53,7 @@ LOG_Y_RANGE = (math.log(1e-12), math.log(1e4))
 
 
 def make_copdac_b(m: int, seed: int, alpha: float, sigma: float = 1.0) -> tuple[DPG, ContinuousBanditEnv]:
-    """COPDAC-B as a :class:`DPG` model on ``2m`` parallel copies of the m-dimensional bandit (``theta_0 = 0``).
+    """COPDAC-B as a ``DPG`` model on ``2m`` parallel copies of the m-dimensional bandit (``theta_0 = 0``).
 
     :param m: action dimension
     :param seed: seed of the problem (``C``) and of the run

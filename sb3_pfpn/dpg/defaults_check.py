@@ -2,7 +2,7 @@
 
 One run = the default model (no step size, no normalisation, no policy argument given), trained
 for ``steps`` env steps, then evaluated with the deterministic actor. A
-:class:`~sb3_pfpn.dpg.DivergenceError` is recorded, not raised. Records (one JSON line each) go
+``sb3_pfpn.dpg.DivergenceError`` is recorded, not raised. Records (one JSON line each) go
 to a file as they finish, so an interrupted check keeps what it ran.
 
 Command line::
@@ -57,7 +57,7 @@ def evaluate(model: BaseAlgorithm, env_id: str, episodes: int, seed: int) -> flo
 def run_default(env_id: str, seed: int, steps: int, eval_episodes: int = 5, **kwargs: Any) -> dict[str, Any]:
     """Train the default ``DPG("MlpPolicy", env_id, seed=seed, **kwargs)`` and evaluate it.
 
-    :param env_id: gymnasium id (its package is imported from :data:`ENVS`)
+    :param env_id: gymnasium id (its package is imported from ``ENVS``)
     :param seed: run seed (evaluation episodes use seeds ``10_000 + seed + k``)
     :param steps: env steps
     :param eval_episodes: deterministic evaluation episodes after training (0: none)

@@ -95,7 +95,7 @@ class DPG(OffPolicyAlgorithm):
     a linear baseline by least squares of ``r + gamma V(s')`` on ``[phi(s, a), phi_V(s), 1]`` over
     the ``batch_size`` most recent transitions, then takes the actor step.
 
-    :param policy: ``"MlpPolicy"``, ``"LinearPolicy"`` or a :class:`DPGPolicy` class
+    :param policy: ``"MlpPolicy"``, ``"LinearPolicy"`` or a :class:`~sb3_pfpn.dpg.policies.DPGPolicy` class
     :param env: environment (a 1-D Box action space)
     :param alpha_theta: actor step size (float or schedule of the remaining progress)
     :param alpha_w: step size of the compatible weights ``w``

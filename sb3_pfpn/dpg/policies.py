@@ -95,7 +95,7 @@ class DPGPolicy(BasePolicy):
         Box (the paper's octopus actor has sigmoid outputs; its linear actors are unbounded)
     :param features_extractor_class: features extractor (the actor and the baseline each get one): a
         class, or its name (``"TileCoding"``, ``"RBFFeatures"``, ``"FlattenExtractor"``, or a dotted
-        path) as zoo YAML must give it; see :func:`~sb3_pfpn.common.features.resolve_features_extractor`
+        path) as zoo YAML must give it; see ``sb3_pfpn.common.features.resolve_features_extractor``
     :param features_extractor_kwargs: its keyword arguments
     :param normalize_images: divide image observations by 255
     """
