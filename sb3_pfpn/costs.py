@@ -70,6 +70,14 @@ class CostConfig:
     seed: int = 0
     n_steps: int = 2048
 
+    def __post_init__(self) -> None:
+        for field_name in ("action_dim", "timesteps", "warmup", "n_steps"):
+            value = getattr(self, field_name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{field_name} must be a positive integer, got {value!r}")
+        if self.n_particles is not None and (not isinstance(self.n_particles, int) or self.n_particles < 2):
+            raise ValueError(f"n_particles must be None (the Gaussian) or an integer >= 2, got {self.n_particles!r}")
+
     @property
     def name(self) -> str:
         """``gaussian`` or ``pfpn<n>``."""

@@ -18,7 +18,7 @@ import json
 import multiprocessing as mp
 
 from sb3_pfpn.benchmark.grid import Job, expand_grid
-from sb3_pfpn.benchmark.run import append_record, check_env_id, load_records, run_job
+from sb3_pfpn.benchmark.run import append_record, build_model, check_env_id, load_records, run_job
 
 
 def _run(job: Job) -> dict:
@@ -64,6 +64,12 @@ def main() -> None:
             policy_kwargs=variant,
         )
     ]
+    for variant in args.policy_kwargs:  # a misspelled knob fails here, before any worker starts
+        if not isinstance(variant, dict):
+            parser.error(f"--policy-kwargs takes JSON objects, got {variant!r}")
+        model, eval_env = build_model(next(j for j in jobs if j.policy_kwargs == variant))
+        model.get_env().close()  # type: ignore[union-attr]
+        eval_env.close()
     done = {r.get("key") for r in load_records(args.results)}
     todo = [j for j in jobs if j.key not in done]
     print(f"{len(todo)} of {len(jobs)} jobs to run", flush=True)

@@ -289,3 +289,15 @@ def test_compare_at_steps_reads_every_budget_off_its_curve() -> None:
     assert "| 1 | 20.0 (20.0 to 20.0) | s0: 20 |" in rows["a"]
     assert "| 3 | 7.0 (7.0 to 7.0) | s0: 7, s1: 7, s2: 7 |" in rows["b"] and rows["b"].endswith("| 0, 1, 2 |")
     assert rows["a"].endswith("| n/a |")
+
+
+def test_job_policy_kwargs_must_be_a_dict() -> None:
+    import pytest
+
+    from sb3_pfpn.benchmark.grid import Job
+
+    with pytest.raises(ValueError, match="policy_kwargs must be a dict"):
+        Job("ppo", "pfpn", "Pendulum-v1", 0, 1000, policy_kwargs=[("logits_gain", 1.0)])  # type: ignore[arg-type]
+    job = Job("ppo", "pfpn", "Pendulum-v1", 0, 1000, policy_kwargs={"logits_gain": 1.0})
+    assert job.label == "pfpn10[logits_gain=1.0]" and job.settings()["policy_kwargs"]["logits_gain"] == 1.0
+    assert job.key != Job("ppo", "pfpn", "Pendulum-v1", 0, 1000).key

@@ -25,3 +25,15 @@ def test_run_config_reports_speed_memory_and_head_size() -> None:
     # the particle head: a Linear(256, m * n) plus means and log-stds (m, n); the Gaussian's Linear(256, m)
     assert pfpn["head_params"] == 256 * 28 + 28 + 2 * 28
     assert gauss["head_params"] == 256 * 4 + 4
+
+
+def test_bad_configs_are_refused() -> None:
+    import pytest
+
+    for kwargs in (
+        dict(action_dim=0, n_particles=None),
+        dict(action_dim=3, n_particles=1),
+        dict(action_dim=3, n_particles=None, timesteps=0),
+    ):
+        with pytest.raises(ValueError, match="must be"):
+            CostConfig(**kwargs)  # type: ignore[arg-type]

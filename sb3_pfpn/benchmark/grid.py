@@ -107,6 +107,8 @@ class Job:
                 f"policy family {self.family!r} does not run with {self.algo!r} "
                 f"(it runs with {list(POLICY_FAMILIES[self.family][1])})"
             )
+        if not isinstance(self.policy_kwargs, dict) or not all(isinstance(k, str) for k in self.policy_kwargs):
+            raise ValueError(f"policy_kwargs must be a dict with string keys, got {self.policy_kwargs!r}")
         for name in ("seed", "timesteps", "eval_freq", "eval_episodes", "n_particles", "n_bins"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < (0 if name == "seed" else 1):
