@@ -4,6 +4,10 @@ The jobs are the benchmark runner's (``sb3_pfpn.benchmark``: same settings, same
 report); ``--policy-kwargs`` adds knobs such as ``{"logits_gain": 1.0}`` to every job, which then
 get their own label (``pfpn10[logits_gain=1.0]``) and key. Finished jobs are skipped.
 
+``--n-particles 5 10 35`` crosses particle counts with the variants; families other than PFPN
+(``--policies gaussian pfpn``) run once per seed, with their defaults. ``--eval-stochastic``
+evaluates the stochastic policy as well as the deterministic one at every eval point.
+
 Example (the logits-gain A/B of the quick tier: SB3's 0.01 against the reference's 1.0)::
 
     python scripts/run_ablation.py --envs Pendulum-v1 --seeds 0 1 2 --timesteps 100000 \\
@@ -35,7 +39,10 @@ def main() -> None:
     parser.add_argument("--timesteps", type=int, default=300_000)
     parser.add_argument("--eval-freq", type=int, default=20_000)
     parser.add_argument("--eval-episodes", type=int, default=5)
-    parser.add_argument("--n-particles", type=int, default=10)
+    parser.add_argument("--n-particles", type=int, nargs="+", default=[10], help="PFPN particle counts (each a variant)")
+    parser.add_argument(
+        "--eval-stochastic", action="store_true", help="evaluate the stochastic policy too at every eval point"
+    )
     parser.add_argument(
         "--policy-kwargs",
         type=json.loads,
@@ -48,26 +55,31 @@ def main() -> None:
     args = parser.parse_args()
     for env_id in args.envs:
         check_env_id(env_id)
-    jobs = [
-        job
-        for seed in args.seeds  # seeds outermost: early seeds of every variant finish first
-        for variant in args.policy_kwargs
-        for job in expand_grid(
-            [args.algo],
-            args.policies,
-            args.envs,
-            [seed],
-            args.timesteps,
-            eval_freq=args.eval_freq,
-            eval_episodes=args.eval_episodes,
-            n_particles=args.n_particles,
-            policy_kwargs=variant,
-        )
-    ]
-    for variant in args.policy_kwargs:  # a misspelled knob fails here, before any worker starts
+    for variant in args.policy_kwargs:
         if not isinstance(variant, dict):
             parser.error(f"--policy-kwargs takes JSON objects, got {variant!r}")
-        model, eval_env = build_model(next(j for j in jobs if j.policy_kwargs == variant))
+    common = {"eval_freq": args.eval_freq, "eval_episodes": args.eval_episodes, "eval_stochastic": args.eval_stochastic}
+    others = [p for p in args.policies if p != "pfpn"]
+    jobs = []
+    for seed in args.seeds:  # seeds outermost: early seeds of every variant finish first
+        if others:  # other families run once per seed, with their defaults
+            jobs += expand_grid([args.algo], others, args.envs, [seed], args.timesteps, **common)
+        if "pfpn" in args.policies:
+            for variant in args.policy_kwargs:
+                for n_particles in args.n_particles:
+                    jobs += expand_grid(
+                        [args.algo],
+                        ["pfpn"],
+                        args.envs,
+                        [seed],
+                        args.timesteps,
+                        n_particles=n_particles,
+                        policy_kwargs=variant,
+                        **common,
+                    )
+    for variant in args.policy_kwargs if "pfpn" in args.policies else []:
+        # a misspelled knob fails here, before any worker starts
+        model, eval_env = build_model(next(j for j in jobs if j.family == "pfpn" and j.policy_kwargs == variant))
         model.get_env().close()  # type: ignore[union-attr]
         eval_env.close()
     done = {r.get("key") for r in load_records(args.results)}

@@ -301,3 +301,27 @@ def test_job_policy_kwargs_must_be_a_dict() -> None:
     job = Job("ppo", "pfpn", "Pendulum-v1", 0, 1000, policy_kwargs={"logits_gain": 1.0})
     assert job.label == "pfpn10[logits_gain=1.0]" and job.settings()["policy_kwargs"]["logits_gain"] == 1.0
     assert job.key != Job("ppo", "pfpn", "Pendulum-v1", 0, 1000).key
+
+
+def test_job_records_stochastic_evaluation_and_per_update_train_stats(tmp_path: Path) -> None:
+    """``eval_stochastic`` adds a stochastic return to every eval point (and keeps old keys valid);
+    every PPO update's approx_kl / clip fraction / entropy (and PFPN's weight entropy) is kept."""
+    from sb3_pfpn.benchmark.run import run_job
+
+    base = Job("ppo", "pfpn", "Pendulum-v1", 0, 4096, eval_freq=2048, eval_episodes=1)
+    job = Job("ppo", "pfpn", "Pendulum-v1", 0, 4096, eval_freq=2048, eval_episodes=1, eval_stochastic=True)
+    assert "eval_stochastic" not in base.settings() and job.key != base.key
+    assert job.command("r.jsonl")[-1] == "--eval-stochastic"
+    record = run_job(job)
+    points = record["curve"]
+    assert [p["timesteps"] for p in points] == [0, 2048, 4096]
+    assert all(p["mean_return_stochastic"] < 0 for p in points)
+    assert record["final_return_stochastic"] == points[-1]["mean_return_stochastic"]
+    assert record["auc_stochastic"] == auc(points, "mean_return_stochastic")
+    stats = record["train_stats"]
+    assert [s["timesteps"] for s in stats] == [2048]  # one update between the two rollouts (the last one's is dumped)
+    assert stats[0]["approx_kl"] > 0 and 0 <= stats[0]["clip_fraction"] <= 1
+    assert 0 < stats[0]["weight_entropy"] <= np.log(10) + 1e-6  # one action dimension, 10 particles
+    assert stats[0]["std_median"] > 0
+    with pytest.raises(ValueError, match="eval_stochastic"):
+        Job("ppo", "pfpn", "Pendulum-v1", 0, 4096, eval_stochastic=1)  # type: ignore[arg-type]

@@ -71,3 +71,36 @@ def test_bad_switch_values_are_refused() -> None:
     for kwargs in (dict(resample_jitter=1.5), dict(resample_jitter=0.0), dict(logits_gain=-1.0), dict(logits_gain=True)):
         with pytest.raises(ValueError, match="must be None or a number"):
             TD3("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=kwargs)
+
+
+def test_mean_criterion_kills_a_particle_that_only_a_few_states_use() -> None:
+    """One state in 100 gives particle 0 half the mass: alive by the reference's running max,
+    dead by its mean weight (0.5/100 + ~0 < 0.05/4 threshold); the other particles live under both."""
+    weights = th.full((100, 1, 4), 1 / 3)
+    weights[:, 0, 0] = 1e-4
+    weights[0, 0] = th.tensor([0.5, 0.5 / 3, 0.5 / 3, 0.5 / 3])
+    dead = {}
+    for criterion in ("max", "mean"):
+        model = PPO(
+            "PFPNMlpPolicy",
+            "Pendulum-v1",
+            seed=0,
+            policy_kwargs=dict(n_particles=4, resample_criterion=criterion, resample_threshold=0.05),
+        )
+        head = model.policy.action_net
+        head.update_statistics(weights)
+        dead[criterion] = head.dead_mask()[0].tolist()
+        assert f"resample_criterion={criterion!r}" in repr(head)
+    assert dead["max"] == [False, False, False, False]
+    assert dead["mean"] == [True, False, False, False]
+
+
+def test_mean_criterion_survives_save_and_load(tmp_path) -> None:
+    model = PPO("PFPNMlpPolicy", "Pendulum-v1", seed=0, policy_kwargs=dict(resample_criterion="mean"))
+    model.save(tmp_path / "m.zip")
+    assert PPO.load(tmp_path / "m.zip").policy.action_net.resample_criterion == "mean"
+
+
+def test_unknown_criterion_is_named() -> None:
+    with pytest.raises(ValueError, match="resample_criterion must be one of"):
+        PPO("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=dict(resample_criterion="median"))

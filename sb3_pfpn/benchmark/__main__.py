@@ -173,6 +173,7 @@ def main(argv: list[str] | None = None) -> None:
     job.add_argument(
         "--policy-kwargs", type=json.loads, default={}, help="further policy kwargs as JSON, e.g. '{\"logits_gain\": 1.0}'"
     )
+    job.add_argument("--eval-stochastic", action="store_true", help="also evaluate the stochastic policy at every eval point")
     _add_job_options(job)
     report = sub.add_parser("report", help="rebuild the rliable table and the PNG curves from a results file")
     report.add_argument("--results", required=True, help="JSONL results file")
@@ -192,7 +193,14 @@ def main(argv: list[str] | None = None) -> None:
                 print(j.shell(args.results, save_dir=args.save_dir, tensorboard=args.tensorboard))
     elif args.command == "job":
         j = Job(
-            args.algo, args.policy, args.env, args.seed, args.timesteps, **_job_fields(args), policy_kwargs=args.policy_kwargs
+            args.algo,
+            args.policy,
+            args.env,
+            args.seed,
+            args.timesteps,
+            **_job_fields(args),
+            policy_kwargs=args.policy_kwargs,
+            eval_stochastic=args.eval_stochastic,
         )
         if j.key in {r.get("key") for r in load_records(args.results)}:
             print(f"{j.key} is already in {args.results}; skipped")

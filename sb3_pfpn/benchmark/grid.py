@@ -84,6 +84,8 @@ class Job:
     :param n_bins: DISCRETE bins per action dimension
     :param policy_kwargs: further policy kwargs of this job (an ablation: ``{"logits_gain": 1.0}``);
         they enter the label, the settings and the key
+    :param eval_stochastic: also evaluate the stochastic policy at every eval point (enters the
+        settings and key only when set, so the keys of earlier records stay valid)
     """
 
     algo: str
@@ -96,6 +98,7 @@ class Job:
     n_particles: int = 10
     n_bins: int = 11
     policy_kwargs: dict[str, Any] = field(default_factory=dict, hash=False)
+    eval_stochastic: bool = False
 
     def __post_init__(self) -> None:
         if self.algo not in ALGO_SETTINGS:
@@ -107,6 +110,8 @@ class Job:
                 f"policy family {self.family!r} does not run with {self.algo!r} "
                 f"(it runs with {list(POLICY_FAMILIES[self.family][1])})"
             )
+        if not isinstance(self.eval_stochastic, bool):
+            raise ValueError(f"eval_stochastic must be True or False, got {self.eval_stochastic!r}")
         if not isinstance(self.policy_kwargs, dict) or not all(isinstance(k, str) for k in self.policy_kwargs):
             raise ValueError(f"policy_kwargs must be a dict with string keys, got {self.policy_kwargs!r}")
         for name in ("seed", "timesteps", "eval_freq", "eval_episodes", "n_particles", "n_bins"):
@@ -136,7 +141,7 @@ class Job:
         if knob:
             policy_kwargs[knob] = getattr(self, knob)
         policy_kwargs.update(self.policy_kwargs)
-        return {
+        settings = {
             "algo": self.algo,
             "policy": self.policy,
             "policy_kwargs": policy_kwargs,
@@ -147,6 +152,9 @@ class Job:
             "eval_freq": self.eval_freq,
             "eval_episodes": self.eval_episodes,
         }
+        if self.eval_stochastic:
+            settings["eval_stochastic"] = True
+        return settings
 
     @property
     def key(self) -> str:
@@ -168,6 +176,8 @@ class Job:
         argv += ["--n-particles", str(self.n_particles), "--n-bins", str(self.n_bins), "--results", results]
         if self.policy_kwargs:
             argv += ["--policy-kwargs", json.dumps(self.policy_kwargs, sort_keys=True)]
+        if self.eval_stochastic:
+            argv += ["--eval-stochastic"]
         for name, value in options.items():
             if value is not None:
                 argv += ["--" + name.replace("_", "-"), str(value)]

@@ -35,7 +35,9 @@ from torch import nn
 from sb3_pfpn.benchmark.grid import Job
 
 __all__ = [
+    "TRAIN_STAT_KEYS",
     "PeriodicEval",
+    "TrainStats",
     "append_record",
     "auc",
     "check_env_id",
@@ -50,30 +52,43 @@ _ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh}
 
 
 class PeriodicEval(BaseCallback):
-    """Deterministic evaluation on a separate env at step 0, every ``eval_freq`` steps and at the end.
+    """Evaluation on a separate env at step 0, every ``eval_freq`` steps and at the end.
 
+    Each point evaluates the deterministic policy; with ``stochastic=True`` also the stochastic
+    one (``mean_return_stochastic``, ``std_return_stochastic``), on the same eval env right after.
     The eval env's ``VecNormalize`` statistics (if any) are copied from the training env first.
 
     :param eval_env: the evaluation env (``VecNormalize(training=False, norm_reward=False)`` when normalised)
     :param eval_freq: env steps (all training envs together) between evaluations
     :param n_episodes: episodes per evaluation
+    :param stochastic: also evaluate the stochastic policy at every point
     """
 
-    def __init__(self, eval_env: VecEnv, eval_freq: int, n_episodes: int) -> None:
+    def __init__(self, eval_env: VecEnv, eval_freq: int, n_episodes: int, stochastic: bool = False) -> None:
         super().__init__()
         self.eval_env, self.eval_freq, self.n_episodes = eval_env, eval_freq, n_episodes
+        self.stochastic = stochastic
         self.next_eval = 0
         self.curve: list[dict[str, float]] = []
+
+    def _returns(self, deterministic: bool) -> list[float]:
+        returns, _ = evaluate_policy(
+            self.model, self.eval_env, self.n_episodes, deterministic=deterministic, return_episode_rewards=True
+        )
+        return list(map(float, returns))  # type: ignore[arg-type]
 
     def evaluate(self) -> None:
         """Record one evaluation: mean and std of the episode returns at the current step."""
         sync_envs_normalization(self.training_env, self.eval_env)
-        returns, _ = evaluate_policy(
-            self.model, self.eval_env, self.n_episodes, deterministic=True, return_episode_rewards=True
-        )
+        returns = self._returns(deterministic=True)
         point = {"timesteps": self.num_timesteps, "mean_return": float(np.mean(returns)), "std_return": float(np.std(returns))}
-        self.curve.append(point)
         self.logger.record("eval/mean_reward", point["mean_return"])
+        if self.stochastic:
+            returns = self._returns(deterministic=False)
+            point["mean_return_stochastic"] = float(np.mean(returns))
+            point["std_return_stochastic"] = float(np.std(returns))
+            self.logger.record("eval/mean_reward_stochastic", point["mean_return_stochastic"])
+        self.curve.append(point)
         self.next_eval += self.eval_freq
 
     def _on_training_start(self) -> None:
@@ -89,10 +104,66 @@ class PeriodicEval(BaseCallback):
             self.evaluate()
 
 
-def auc(curve: list[dict[str, float]]) -> float:
-    """Time-averaged mean eval return: the trapezoidal area under the curve divided by its timestep span."""
+#: SB3 logger keys kept per update by :class:`TrainStats` (those an algorithm does not log are absent).
+TRAIN_STAT_KEYS: tuple[str, ...] = (
+    "train/approx_kl",
+    "train/clip_fraction",
+    "train/entropy_loss",
+    "train/policy_gradient_loss",
+    "train/value_loss",
+    "train/explained_variance",
+    "train/std",
+    "train/weight_entropy",
+    "train/dead_particles",
+    "train/resampled_total",
+)
+
+
+class TrainStats(BaseCallback):
+    """Keep the logger's per-update training statistics (approx_kl, clip fraction, entropy, ...).
+
+    An on-policy algorithm records its ``train/*`` values in ``train()`` and dumps them at the
+    next iteration's log; this callback reads them at the start of the next rollout, before that
+    dump, so each entry is one update: ``{"timesteps": t, "approx_kl": ..., ...}``. The rollout
+    statistics of :class:`~sb3_pfpn.common.callbacks.PFPNLoggerCallback` (``weight_entropy``:
+    how sharp the weights are; ``dead_particles``, ``resampled_total``) are those of the rollout
+    the update trained on, read at its end (place this callback after that one). PFPN policies
+    also get ``std_median``, the particles' median std after the update.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.updates: list[dict[str, float]] = []
+        self._rollout: dict[str, float] = {}
+
+    def _read(self) -> dict[str, float]:
+        values = self.logger.name_to_value
+        return {k.split("/", 1)[1]: float(values[k]) for k in TRAIN_STAT_KEYS if k in values}
+
+    def _on_rollout_end(self) -> None:
+        self._rollout = self._read()
+
+    def _on_rollout_start(self) -> None:
+        entry = {**self._rollout, **self._read()}
+        if "approx_kl" not in entry and "value_loss" not in entry and "actor_loss" not in entry:
+            return  # no update has run since the last rollout
+        head = _particle_head(self.model)
+        if head is not None:
+            entry["std_median"] = float(head.std.detach().median())
+        self.updates.append({"timesteps": float(self.num_timesteps), **entry})
+
+    def _on_step(self) -> bool:
+        return True
+
+
+def auc(curve: list[dict[str, float]], field: str = "mean_return") -> float:
+    """Time-averaged mean eval return: the trapezoidal area under the curve divided by its timestep span.
+
+    :param curve: eval points ``{"timesteps": t, field: r, ...}``
+    :param field: the return to average (``mean_return_stochastic`` for the stochastic evaluation)
+    """
     x = np.array([p["timesteps"] for p in curve], dtype=float)
-    y = np.array([p["mean_return"] for p in curve], dtype=float)
+    y = np.array([p[field] for p in curve], dtype=float)
     if len(x) < 2 or x[-1] == x[0]:
         return float(y[-1])
     return float(np.sum((y[1:] + y[:-1]) / 2 * np.diff(x)) / (x[-1] - x[0]))
@@ -223,10 +294,12 @@ def run_job(
 
     th.set_num_threads(threads)
     model, eval_env = build_model(job, tensorboard_log, device)
-    evaluation = PeriodicEval(eval_env, job.eval_freq, job.eval_episodes)
+    evaluation = PeriodicEval(eval_env, job.eval_freq, job.eval_episodes, stochastic=job.eval_stochastic)
+    stats = TrainStats()
     callbacks: list[BaseCallback] = [evaluation]
     if job.family == "pfpn":
         callbacks.append(PFPNLoggerCallback())
+    callbacks.append(stats)  # after the PFPN logger: it reads what that one records at a rollout's end
     start = time.perf_counter()
     model.learn(job.timesteps, callback=CallbackList(callbacks), tb_log_name=job.key.replace("/", "_"))
     wall_s = time.perf_counter() - start
@@ -248,6 +321,15 @@ def run_job(
         "curve": evaluation.curve,
         "final_return": evaluation.curve[-1]["mean_return"],
         "auc": auc(evaluation.curve),
+        **(
+            {
+                "final_return_stochastic": evaluation.curve[-1]["mean_return_stochastic"],
+                "auc_stochastic": auc(evaluation.curve, "mean_return_stochastic"),
+            }
+            if job.eval_stochastic
+            else {}
+        ),
+        "train_stats": stats.updates,
         "wall_s": wall_s,
         "steps_per_s": job.timesteps / wall_s,
         "machine": machine_info(),
@@ -255,15 +337,21 @@ def run_job(
     }
 
 
-def _particle_record(model: BaseAlgorithm) -> dict[str, Any]:
-    """``{"particles": ...}`` for a PFPN model (resamplings, dead particles, std summary), else ``{}``."""
+def _particle_head(model: BaseAlgorithm) -> Any:
+    """The PFPN particle head of a model's policy (on-policy ``action_net``, off-policy ``actor.head``), or None."""
     policy = model.policy
     head = (
         getattr(policy, "action_net", None)
         if hasattr(policy, "action_net")
         else getattr(getattr(policy, "actor", None), "head", None)
     )
-    if head is None or not hasattr(head, "resample_particles"):
+    return head if head is not None and hasattr(head, "resample_particles") else None
+
+
+def _particle_record(model: BaseAlgorithm) -> dict[str, Any]:
+    """``{"particles": ...}`` for a PFPN model (resamplings, dead particles, std summary), else ``{}``."""
+    head = _particle_head(model)
+    if head is None:
         return {}
     std = head.std.detach().cpu()
     return {

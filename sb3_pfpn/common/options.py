@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from sb3_pfpn.common.checks import GAUSSIAN_ONLY_KWARGS, check_particle_kwargs, check_unknown_kwargs
-from sb3_pfpn.common.particle_head import RESAMPLE_TARGETS, ParticleHead
+from sb3_pfpn.common.particle_head import RESAMPLE_CRITERIA, RESAMPLE_TARGETS, ParticleHead
 
 __all__ = ["GAUSSIAN_ONLY_KWARGS", "ParticleOptions", "split_policy_kwargs"]
 #: Positional arguments of every SB3 policy constructor.
@@ -26,8 +26,12 @@ class ParticleOptions:
     :param resample: resample dead particles automatically
     :param resample_interval: acted states between two resamplings; 20,000 is about 10 PPO
         rollouts of 2048 states (the reference's 1600 optimizer steps)
-    :param resample_threshold: running-max weight under which a particle is dead; ``None``
+    :param resample_threshold: weight statistic under which a particle is dead; ``None``
         gives the reference's ``0.05 / n_particles``
+    :param resample_criterion: the statistic: ``"max"`` (reference), the particle's largest
+        weight over the acted states since the last resampling, so it is dead only if it is
+        near zero in every state; ``"mean"`` (ours), its average weight, so a particle that
+        carries almost no mass is dead even if a few states still use it
     :param resample_targets: ``"live"`` (ours): a dead particle's target is drawn among the
         live particles; ``"all"``: among all particles, dead ones included (the reference's
         PPO Bullet setting)
@@ -51,6 +55,7 @@ class ParticleOptions:
     reset_moments: bool = True
     logits_gain: float | None = None
     resample_jitter: float | None = None
+    resample_criterion: str = "max"
 
     def __post_init__(self) -> None:
         check_particle_kwargs(self.n_particles, self.resample_interval, self.resample_threshold)
@@ -62,6 +67,11 @@ class ParticleOptions:
                     f"{name} must be None or a number in (0, {upper}), got {value!r}"
                     + ("; the reference uses 1.0" if name == "logits_gain" else "; the reference uses 0.1")
                 )
+        if self.resample_criterion not in RESAMPLE_CRITERIA:
+            raise ValueError(
+                f"resample_criterion must be one of {RESAMPLE_CRITERIA}, got {self.resample_criterion!r} "
+                "('max' is the reference's)"
+            )
         if self.resample_targets not in RESAMPLE_TARGETS:
             raise ValueError(f"resample_targets must be one of {RESAMPLE_TARGETS}, got {self.resample_targets!r}")
 

@@ -45,6 +45,9 @@ MIN_JITTER = 1e-4
 ATANH_EPS = 1e-6
 #: How a dead particle's target is drawn: ``"live"`` (ours) or ``"all"`` (the reference's PPO setting).
 RESAMPLE_TARGETS = ("live", "all")
+#: Which running statistic of a particle's weight decides it is dead: ``"max"`` (the reference:
+#: its largest weight over the acted states) or ``"mean"`` (ours: its average weight).
+RESAMPLE_CRITERIA = ("max", "mean")
 
 
 @dataclass
@@ -123,8 +126,12 @@ class ParticleHead(nn.Module):
     :param learn_std: whether the particle log-stds are trained
     :param resample: whether dead particles are resampled automatically
     :param resample_interval: acted states between two automatic resamplings
-    :param resample_threshold: a particle whose running max weight stays below this is
-        dead; ``None`` gives the reference's ``0.05 / n``
+    :param resample_threshold: a particle whose running statistic (``resample_criterion``)
+        stays below this is dead; ``None`` gives the reference's ``0.05 / n``
+    :param resample_criterion: ``"max"`` (reference): dead when its largest weight over the
+        acted states is under the threshold, i.e. it is near zero in *every* state;
+        ``"mean"``: dead when its average weight is (it carries almost no mass overall, though
+        a few states may still use it)
     :param resample_targets: ``"live"`` draws a dead particle's target among live particles
         (ours), ``"all"`` among all particles, dead ones included (the reference's PPO setting)
     :param reset_moments: give every revived entry its target's optimizer moments (ours; the
@@ -164,6 +171,7 @@ class ParticleHead(nn.Module):
         reset_moments: bool = True,
         logits_gain: float | None = None,
         resample_jitter: float | None = None,
+        resample_criterion: str = "max",
         squashed: bool = False,
     ) -> None:
         super().__init__()
@@ -177,6 +185,7 @@ class ParticleHead(nn.Module):
         self.reset_moments = reset_moments
         self.logits_gain = logits_gain
         self.resample_jitter = resample_jitter
+        self.resample_criterion = resample_criterion
         self.squashed = squashed
         self.logits_net = nn.Linear(latent_dim, m * n)
         if logits_gain is not None:
@@ -215,6 +224,7 @@ class ParticleHead(nn.Module):
         std = self.log_std.detach().exp()
         resample = (
             f"resample_interval={self.resample_interval}, resample_threshold={self.resample_threshold:.4g}, "
+            f"resample_criterion={self.resample_criterion!r}, "
             f"resample_targets={self.resample_targets!r}, reset_moments={self.reset_moments}"
             + (f", resample_jitter={self.resample_jitter}" if self.resample_jitter is not None else "")
             if self.resample
@@ -324,6 +334,8 @@ class ParticleHead(nn.Module):
         self.flush_statistics()
         if self._count["acted"] == 0:
             return th.zeros_like(self.weight_max, dtype=th.bool)
+        if self.resample_criterion == "mean":
+            return self.weight_sum < self.resample_threshold * self._count["acted"]
         return self.weight_max < self.resample_threshold
 
     def pop_log_stats(self) -> dict[str, float]:
