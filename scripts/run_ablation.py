@@ -4,7 +4,8 @@ The jobs are the benchmark runner's (``sb3_pfpn.benchmark``: same settings, same
 report); ``--policy-kwargs`` adds knobs such as ``{"logits_gain": 1.0}`` to every job, which then
 get their own label (``pfpn10[logits_gain=1.0]``) and key. Finished jobs are skipped.
 
-``--n-particles 5 10 35`` crosses particle counts with the variants; families other than PFPN
+``--n-particles 5 10 35`` crosses particle counts with the variants, unless a variant names its
+own (``'{"n_particles": 35}'``, which sets the job's particle count, not a policy kwarg); families other than PFPN
 (``--policies gaussian pfpn``) run once per seed, with their defaults. ``--eval-stochastic``
 evaluates the stochastic policy as well as the deterministic one at every eval point.
 
@@ -25,8 +26,9 @@ from sb3_pfpn.benchmark.grid import Job, expand_grid
 from sb3_pfpn.benchmark.run import append_record, build_model, check_env_id, load_records, run_job
 
 
-def _run(job: Job) -> dict:
-    return run_job(job)
+def _run(job_and_dir: tuple[Job, str | None]) -> dict:
+    job, save_dir = job_and_dir
+    return run_job(job, save_dir=save_dir)
 
 
 def main() -> None:
@@ -52,6 +54,7 @@ def main() -> None:
     )
     parser.add_argument("--results", required=True)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--save-dir", default=None, help="save every final model (and VecNormalize) under this folder")
     args = parser.parse_args()
     for env_id in args.envs:
         check_env_id(env_id)
@@ -66,7 +69,10 @@ def main() -> None:
             jobs += expand_grid([args.algo], others, args.envs, [seed], args.timesteps, **common)
         if "pfpn" in args.policies:
             for variant in args.policy_kwargs:
-                for n_particles in args.n_particles:
+                # a variant may set its own particle count: {"n_particles": 35}
+                counts = [variant["n_particles"]] if "n_particles" in variant else args.n_particles
+                knobs = {k: v for k, v in variant.items() if k != "n_particles"}
+                for n_particles in counts:
                     jobs += expand_grid(
                         [args.algo],
                         ["pfpn"],
@@ -74,19 +80,20 @@ def main() -> None:
                         [seed],
                         args.timesteps,
                         n_particles=n_particles,
-                        policy_kwargs=variant,
+                        policy_kwargs=knobs,
                         **common,
                     )
     for variant in args.policy_kwargs if "pfpn" in args.policies else []:
         # a misspelled knob fails here, before any worker starts
-        model, eval_env = build_model(next(j for j in jobs if j.family == "pfpn" and j.policy_kwargs == variant))
+        knobs = {k: v for k, v in variant.items() if k != "n_particles"}
+        model, eval_env = build_model(next(j for j in jobs if j.family == "pfpn" and j.policy_kwargs == knobs))
         model.get_env().close()  # type: ignore[union-attr]
         eval_env.close()
     done = {r.get("key") for r in load_records(args.results)}
     todo = [j for j in jobs if j.key not in done]
     print(f"{len(todo)} of {len(jobs)} jobs to run", flush=True)
     with mp.get_context("spawn").Pool(args.workers, maxtasksperchild=1) as pool:
-        for record in pool.imap_unordered(_run, todo):
+        for record in pool.imap_unordered(_run, [(job, args.save_dir) for job in todo]):
             append_record(args.results, record)
             print(
                 f"{record['key']}: final {record['final_return']:.1f} AUC {record['auc']:.1f} ({record['wall_s']:.0f} s)",
