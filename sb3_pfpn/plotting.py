@@ -306,7 +306,7 @@ def collect_states(
     """
     if n_steps < 1:
         raise ValueError(f"n_steps must be >= 1, got {n_steps}")
-    _, squashed = actor_particle_head(policy)
+    head, squashed = actor_particle_head(policy)
     policy.set_training_mode(False)
     obs = env.reset()
     seen: list[Any] = []
@@ -315,7 +315,7 @@ def collect_states(
         for _ in range(n_steps):
             seen.append(obs)
             mixture = _mixture(policy, obs)  # type: ignore[arg-type]  # VecEnv observations are never tuples here
-            action = (mixture.mode if deterministic else mixture.sample()).cpu().numpy()
+            action = (mixture.deterministic(head.deterministic_action) if deterministic else mixture.sample()).cpu().numpy()
             obs, _, _, _ = env.step(_env_action(policy, action, squashed))
     if isinstance(seen[0], dict):
         return {k: np.concatenate([o[k] for o in seen]) for k in seen[0]}

@@ -104,3 +104,55 @@ def test_mean_criterion_survives_save_and_load(tmp_path) -> None:
 def test_unknown_criterion_is_named() -> None:
     with pytest.raises(ValueError, match="resample_criterion must be one of"):
         PPO("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=dict(resample_criterion="median"))
+
+
+@pytest.mark.parametrize("algo", [PPO, SAC])
+def test_deterministic_action_mean_is_the_weighted_particle_action(algo, tmp_path) -> None:
+    """``deterministic_action="mean"`` predicts sum_k w_k f(mu_k) (f = tanh for SAC, scaled to the Box);
+    the default stays the top particle's mean; the choice survives save/load."""
+    obs = np.array([[0.3, -0.8, 0.5]], dtype=np.float32)
+    actions = {}
+    for rule in ("top", "mean"):
+        model = algo("PFPNMlpPolicy", "Pendulum-v1", seed=0, policy_kwargs=dict(deterministic_action=rule, logits_gain=1.0))
+        actions[rule] = model.predict(obs, deterministic=True)[0]
+        policy = model.policy
+        head = policy.actor.head if algo is SAC else policy.action_net
+        with th.no_grad():
+            obs_t = th.as_tensor(obs)
+            if algo is SAC:
+                mixture = policy.actor.get_mixture(obs_t)
+                expected = (mixture.weights * th.tanh(head.loc)).sum(-1) if rule == "mean" else mixture.mode
+                expected = policy.unscale_action(expected.numpy())
+            else:
+                mixture = policy.get_distribution(obs_t).distribution
+                expected = ((mixture.weights * head.loc).sum(-1) if rule == "mean" else mixture.mode).numpy()
+                expected = np.clip(expected, -2.0, 2.0)
+        np.testing.assert_allclose(actions[rule], expected, rtol=1e-5, atol=1e-6)
+        assert f"deterministic_action={rule!r}" in repr(head)
+        model.save(tmp_path / f"{rule}.zip")
+        loaded = algo.load(tmp_path / f"{rule}.zip")
+        np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], actions[rule], rtol=1e-5)
+    assert not np.allclose(actions["top"], actions["mean"])  # with gain 1 the weights are not uniform
+
+
+def test_mixture_deterministic_rules() -> None:
+    from sb3_pfpn.common.mixture import ParticleMixture
+
+    logits = th.tensor([[[2.0, 0.0, -1.0]]])
+    loc = th.tensor([[-0.5, 0.2, 1.5]])
+    scale = th.full((1, 3), 0.3)
+    w = th.softmax(logits, -1)
+    plain, squashed = ParticleMixture(logits, loc, scale), ParticleMixture(logits, loc, scale, squash=True)
+    assert th.allclose(plain.deterministic("top"), th.tensor([[-0.5]]))
+    assert th.allclose(plain.deterministic("mean"), (w * loc).sum(-1)) and th.allclose(plain.deterministic("mean"), plain.mean)
+    assert th.allclose(squashed.deterministic("mean"), (w * th.tanh(loc)).sum(-1))
+    assert th.allclose(squashed.deterministic("top"), th.tanh(th.tensor([[-0.5]])))
+    with pytest.raises(ValueError, match="unknown deterministic rule"):
+        plain.deterministic("median")
+
+
+def test_td3_refuses_the_mean_deterministic_action() -> None:
+    with pytest.raises(ValueError, match="deterministic_action must be 'top' for the TD3/DDPG"):
+        TD3("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=dict(deterministic_action="mean"))
+    with pytest.raises(ValueError, match="deterministic_action must be one of"):
+        PPO("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=dict(deterministic_action="median"))

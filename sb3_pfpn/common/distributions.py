@@ -26,6 +26,8 @@ class PFPNDistribution(Distribution):
     """
 
     distribution: ParticleMixture
+    #: The rule of :meth:`mode` (the policy copies its head's ``deterministic_action`` here).
+    deterministic_action: str = "top"
 
     def __init__(self, action_dim: int, squash: bool = False) -> None:
         super().__init__()
@@ -67,8 +69,9 @@ class PFPNDistribution(Distribution):
         return self.distribution.sample()
 
     def mode(self) -> th.Tensor:
-        """The highest-weight particle's mean ``(B, m)``."""
-        return self.distribution.mode
+        """The deterministic action ``(B, m)``: by default the highest-weight particle's mean
+        (``deterministic_action="top"``), else the weight-averaged particle action (``"mean"``)."""
+        return self.distribution.deterministic(self.deterministic_action)
 
     def actions_from_params(
         self, logits: th.Tensor, loc: th.Tensor, log_std: th.Tensor, deterministic: bool = False

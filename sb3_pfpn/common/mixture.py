@@ -287,6 +287,22 @@ class ParticleMixture(Distribution):
         x = self._expanded(self.loc).gather(-1, idx).squeeze(-1)
         return th.tanh(x) if self.squash else x
 
+    def deterministic(self, rule: str = "top") -> th.Tensor:
+        """The deterministic action under a rule, ``(*batch, m)``.
+
+        :param rule: ``"top"``: :attr:`mode`, the highest-weight particle's mean (the reference's);
+            ``"mean"``: the weight-averaged particle action ``sum_k w_k f(mu_k)``, ``f = tanh`` when
+            squashed (so it stays in ``[-1, 1]``), the identity otherwise (then it equals :attr:`mean`).
+            Unlike ``"top"`` it moves continuously with the weights instead of jumping between particles.
+        :return: actions
+        """
+        if rule == "top":
+            return self.mode
+        if rule == "mean":
+            loc = th.tanh(self.loc) if self.squash else self.loc
+            return (self.weights * loc).sum(dim=-1)
+        raise ValueError(f"unknown deterministic rule {rule!r}; choose 'top' or 'mean'")
+
     @property
     def mean(self) -> th.Tensor:
         """Mixture mean ``sum_k w_k mu_k``, ``(*batch, m)`` (unsquashed mixtures only)."""

@@ -103,9 +103,9 @@ class PFPNSquashedActorMixin(_ParticleActorMixin):
         return data
 
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> th.Tensor:
-        """Actions in ``[-1, 1]``, ``(B, m)``: the highest-weight particle or a draw."""
+        """Actions in ``[-1, 1]``, ``(B, m)``: a draw, or the deterministic action (``deterministic_action``)."""
         mixture = self.get_mixture(obs)
-        return mixture.mode if deterministic else mixture.sample()
+        return mixture.deterministic(self.head.deterministic_action) if deterministic else mixture.sample()
 
     def action_log_prob(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         """Reparameterised actions ``(B, m)`` and their exact log-densities ``(B,)``."""
@@ -174,6 +174,11 @@ class PFPNOffPolicyMixin:
                     "tanh(mu[argmax w]) and the particle stds only scale the resampling jitter. Drop learn_std."
                 )
             kwargs["learn_std"] = False
+            if kwargs.get("deterministic_action", "top") != "top":
+                raise ValueError(
+                    "deterministic_action must be 'top' for the TD3/DDPG PFPN actor: the action it trains and acts "
+                    "with is tanh(mu[argmax w]); 'mean' is for stochastic policies (PPO/A2C/SAC/...). Drop it."
+                )
         options, kwargs = split_policy_kwargs(kwargs, self.sb3_policy, type(self).__name__, extra=extra)
         check_box_space(action_space)
         if temperature is not None and not temperature > 0:

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from sb3_pfpn.common.checks import GAUSSIAN_ONLY_KWARGS, check_particle_kwargs, check_unknown_kwargs
-from sb3_pfpn.common.particle_head import RESAMPLE_CRITERIA, RESAMPLE_TARGETS, ParticleHead
+from sb3_pfpn.common.particle_head import DETERMINISTIC_ACTIONS, RESAMPLE_CRITERIA, RESAMPLE_TARGETS, ParticleHead
 
 __all__ = ["GAUSSIAN_ONLY_KWARGS", "ParticleOptions", "split_policy_kwargs"]
 #: Positional arguments of every SB3 policy constructor.
@@ -56,6 +56,7 @@ class ParticleOptions:
     logits_gain: float | None = None
     resample_jitter: float | None = None
     resample_criterion: str = "max"
+    deterministic_action: str = "top"
 
     def __post_init__(self) -> None:
         check_particle_kwargs(self.n_particles, self.resample_interval, self.resample_threshold)
@@ -67,6 +68,11 @@ class ParticleOptions:
                     f"{name} must be None or a number in (0, {upper}), got {value!r}"
                     + ("; the reference uses 1.0" if name == "logits_gain" else "; the reference uses 0.1")
                 )
+        if self.deterministic_action not in DETERMINISTIC_ACTIONS:
+            raise ValueError(
+                f"deterministic_action must be one of {DETERMINISTIC_ACTIONS}, got {self.deterministic_action!r} "
+                "('top' is the reference's)"
+            )
         if self.resample_criterion not in RESAMPLE_CRITERIA:
             raise ValueError(
                 f"resample_criterion must be one of {RESAMPLE_CRITERIA}, got {self.resample_criterion!r} "

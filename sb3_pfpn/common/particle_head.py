@@ -48,6 +48,9 @@ RESAMPLE_TARGETS = ("live", "all")
 #: Which running statistic of a particle's weight decides it is dead: ``"max"`` (the reference:
 #: its largest weight over the acted states) or ``"mean"`` (ours: its average weight).
 RESAMPLE_CRITERIA = ("max", "mean")
+#: The deterministic action: ``"top"`` (the reference: the highest-weight particle's mean) or
+#: ``"mean"`` (ours: the weight-averaged particle action ``sum_k w_k f(mu_k)``).
+DETERMINISTIC_ACTIONS = ("top", "mean")
 
 
 @dataclass
@@ -132,6 +135,9 @@ class ParticleHead(nn.Module):
         acted states is under the threshold, i.e. it is near zero in *every* state;
         ``"mean"``: dead when its average weight is (it carries almost no mass overall, though
         a few states may still use it)
+    :param deterministic_action: ``"top"`` (reference): the deterministic action is the
+        highest-weight particle's mean; ``"mean"``: the weight-averaged particle action
+        ``sum_k w_k f(mu_k)`` (``f`` = ``tanh`` on squashed heads), see :meth:`ParticleMixture.deterministic`
     :param resample_targets: ``"live"`` draws a dead particle's target among live particles
         (ours), ``"all"`` among all particles, dead ones included (the reference's PPO setting)
     :param reset_moments: give every revived entry its target's optimizer moments (ours; the
@@ -172,6 +178,7 @@ class ParticleHead(nn.Module):
         logits_gain: float | None = None,
         resample_jitter: float | None = None,
         resample_criterion: str = "max",
+        deterministic_action: str = "top",
         squashed: bool = False,
     ) -> None:
         super().__init__()
@@ -186,6 +193,7 @@ class ParticleHead(nn.Module):
         self.logits_gain = logits_gain
         self.resample_jitter = resample_jitter
         self.resample_criterion = resample_criterion
+        self.deterministic_action = deterministic_action
         self.squashed = squashed
         self.logits_net = nn.Linear(latent_dim, m * n)
         if logits_gain is not None:
@@ -233,7 +241,7 @@ class ParticleHead(nn.Module):
         return (
             f"action_dim={self.action_dim}, n_particles={self.n_particles}, squashed={self.squashed}, "
             f"loc in {span}, std in [{float(std.min()):.3g}, {float(std.max()):.3g}], learn_std={self.learn_std}, "
-            f"logits_gain={self.logits_gain}, {resample}"
+            f"logits_gain={self.logits_gain}, deterministic_action={self.deterministic_action!r}, {resample}"
         )
 
     def __getattr__(self, name: str) -> Any:

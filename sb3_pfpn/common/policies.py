@@ -130,6 +130,7 @@ class PFPNOnPolicyMixin:
         # Only a distribution built without gradient in a gradient phase is kept for later (TRPO's old policy).
         keep = self.training and not th.is_grad_enabled()  # type: ignore[attr-defined]
         dist = self.action_dist.proba_distribution(logits, self.action_net.loc, self.action_net.log_std, copy_particles=keep)
+        dist.deterministic_action = self.action_net.deterministic_action
         self.action_net.observe(dist.distribution)
         return dist
 
