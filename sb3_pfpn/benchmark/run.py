@@ -284,7 +284,8 @@ def run_job(
     """Train one job with periodic evaluation and return its record.
 
     :param job: the job
-    :param save_dir: if given, the final model (and ``VecNormalize`` statistics) are saved under it
+    :param save_dir: if given, the final model (and ``VecNormalize`` statistics) are saved under
+        it, in ``<save_dir>/<key with / as _>/`` with the job's fields in ``job.json``
     :param tensorboard_log: if given, TensorBoard logs (with the PFPN scalars) go under it
     :param threads: ``torch.set_num_threads`` for the job (the CPUs it was given)
     :param device: torch device of the model
@@ -309,6 +310,7 @@ def run_job(
         target = Path(save_dir) / job.key.replace("/", "_")
         target.mkdir(parents=True, exist_ok=True)
         model.save(target / "model.zip")
+        (target / "job.json").write_text(json.dumps(job.to_dict(), sort_keys=True), encoding="utf-8")
         if isinstance(env, VecNormalize):
             env.save(str(target / "vecnormalize.pkl"))
     env.close()

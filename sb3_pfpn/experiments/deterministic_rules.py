@@ -1,0 +1,130 @@
+"""Which deterministic action serves a trained PFPN policy best: the rules side by side on saved runs.
+
+PFPN's deterministic action is, as in the reference, the mean of the highest-weight particle
+(``deterministic_action="top"``): a coarse action while the particles are still wide and the
+weights flat. This module re-evaluates the final models a benchmark grid saved
+(``run_job(..., save_dir=...)``, ``scripts/run_ablation.py --save-dir``) under each rule and
+under the stochastic policy, on the same eval seeds, so the rules are compared on the very same
+networks. Training does not depend on the rule.
+
+Usage (``scripts/deterministic_rules.py`` is the command line)::
+
+    records = evaluate_saved_runs("runs/ablation_quick", episodes=10)
+    print(rules_table(records))
+"""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_pfpn.benchmark.grid import Job
+from sb3_pfpn.benchmark.run import ALGO_CLASSES, _particle_head, check_env_id
+from sb3_pfpn.common.particle_head import DETERMINISTIC_ACTIONS
+
+__all__ = ["evaluate_run", "evaluate_saved_runs", "rules_table"]
+
+#: Seed offset of the evaluation env, as in the benchmark runner's evaluations (``seed + 10_000``).
+EVAL_SEED_OFFSET = 10_000
+
+
+def evaluate_run(run_dir: str | Path, episodes: int = 10) -> dict[str, Any]:
+    """Evaluate one saved run under every deterministic rule and stochastically.
+
+    :param run_dir: a folder with ``model.zip``, ``job.json`` (and ``vecnormalize.pkl`` when the
+        job normalised), as ``run_job(save_dir=...)`` writes it
+    :param episodes: episodes per rule; every rule sees the same eval-env seeds
+    :return: ``{"run": name, "algo", "label", "env_id", "seed", "returns": {rule: [episode returns]}}``,
+        rules ``top``, ``mean`` and ``stochastic``
+    :raises ValueError: when the folder is not a saved run or its policy is not a PFPN policy
+    """
+    run_dir = Path(run_dir)
+    if not (run_dir / "model.zip").is_file():
+        raise ValueError(
+            f"{run_dir} is not a saved benchmark run (no model.zip); save runs with run_job(save_dir=...) "
+            "or scripts/run_ablation.py --save-dir"
+        )
+    if (run_dir / "job.json").is_file():
+        job = Job(**json.loads((run_dir / "job.json").read_text(encoding="utf-8")))
+        algo, label, env_id, seed = job.algo, job.label, job.env_id, job.seed
+    else:  # saved before job.json was written: <algo>_<label>_<env>_seed<k>_<hash>
+        parts = run_dir.name.split("_")
+        if len(parts) < 5 or parts[0] not in ALGO_CLASSES or not parts[-2].startswith("seed"):
+            raise ValueError(f"{run_dir}: no job.json and the name is not <algo>_<label>_<env>_seed<k>_<hash>")
+        algo, label, env_id, seed = parts[0], "_".join(parts[1:-3]), parts[-3], int(parts[-2].removeprefix("seed"))
+    check_env_id(env_id)
+    model: BaseAlgorithm = ALGO_CLASSES[algo].load(run_dir / "model.zip", device="cpu")
+    head = _particle_head(model)
+    if head is None:
+        raise ValueError(f"{run_dir}: its policy has no particle head; the rules apply to PFPN policies only")
+    returns: dict[str, list[float]] = {}
+    for rule in (*DETERMINISTIC_ACTIONS, "stochastic"):
+        env = make_vec_env(env_id, n_envs=1, seed=seed + EVAL_SEED_OFFSET)
+        if (run_dir / "vecnormalize.pkl").exists():
+            env = VecNormalize.load(str(run_dir / "vecnormalize.pkl"), env)
+            env.training, env.norm_reward = False, False
+        if rule != "stochastic":
+            head.deterministic_action = rule
+        episode_returns, _ = evaluate_policy(
+            model, env, n_eval_episodes=episodes, deterministic=rule != "stochastic", return_episode_rewards=True
+        )
+        returns[rule] = [float(r) for r in episode_returns]  # type: ignore[union-attr]
+        env.close()
+    return {"run": run_dir.name, "algo": algo, "label": label, "env_id": env_id, "seed": seed, "returns": returns}
+
+
+def evaluate_saved_runs(
+    save_dir: str | Path, episodes: int = 10, results: str | Path | None = None, match: str = "pfpn"
+) -> list[dict[str, Any]]:
+    """:func:`evaluate_run` for every saved PFPN run under ``save_dir`` (resumable through ``results``).
+
+    :param save_dir: the grid's save folder
+    :param episodes: episodes per rule
+    :param results: JSONL file; runs already in it are skipped, new ones appended as they finish
+    :param match: only run folders whose label contains this
+    :return: every record (earlier ones from ``results`` included)
+    """
+    done: dict[str, dict[str, Any]] = {}
+    if results is not None and Path(results).exists():
+        for line in Path(results).read_text(encoding="utf-8").splitlines():
+            if line.strip():
+                record = json.loads(line)
+                done[record["run"]] = record
+    runs = sorted(p for p in Path(save_dir).iterdir() if (p / "model.zip").is_file() and match in p.name)
+    for run_dir in runs:
+        if run_dir.name in done:
+            continue
+        record = evaluate_run(run_dir, episodes)
+        done[run_dir.name] = record
+        if results is not None:
+            with Path(results).open("a", encoding="utf-8") as f:
+                f.write(json.dumps(record) + "\n")
+    return [done[name] for name in sorted(done)]
+
+
+def rules_table(records: list[dict[str, Any]]) -> str:
+    """A markdown table per (env, label): the median over seeds of each rule's mean return, and the
+    per-seed difference ``mean - top`` (median, and how many seeds it is positive in)."""
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    for r in records:
+        groups[(r["env_id"], r["label"])].append(r)
+    lines = [
+        "| env | policy | seeds | top (reference) | mean | stochastic | mean - top, median | seeds mean > top |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for (env_id, label), rs in sorted(groups.items()):
+        score = {rule: np.array([np.mean(r["returns"][rule]) for r in rs]) for rule in ("top", "mean", "stochastic")}
+        diff = score["mean"] - score["top"]
+        lines.append(
+            f"| {env_id} | {label} | {len(rs)} | {np.median(score['top']):.1f} | {np.median(score['mean']):.1f} | "
+            f"{np.median(score['stochastic']):.1f} | {np.median(diff):+.1f} | {int((diff > 0).sum())}/{len(rs)} |"
+        )
+    return "\n".join(lines)
