@@ -1,0 +1,169 @@
+"""The PFPN ablation's report: deterministic vs stochastic returns and the PPO training diagnostics.
+
+Reads runner records made with ``eval_stochastic=True`` (``scripts/run_ablation.py
+--eval-stochastic``), which also keep every update's training statistics (``train_stats``, see
+:class:`sb3_pfpn.benchmark.run.TrainStats`). Three pieces:
+
+- :func:`returns_table`: per (env, policy) the IQM across seeds, with 95% CIs, of the final and
+  the time-averaged (AUC) return, deterministic and stochastic, and the resamplings per run;
+- :func:`diagnostics_table`: per (env, policy) what PPO saw at a few budgets, medians over
+  seeds of the updates in a window: approx_kl, clip fraction, explained variance, the policy's
+  spread (the Gaussian's std; PFPN's median particle std and its weight entropy per action
+  dimension, ``log n`` for uniform weights);
+- :func:`plot_diagnostics`: those quantities against steps, one figure per env.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_pfpn.benchmark.report import _fmt, _iqm_ci
+
+__all__ = ["diagnostics_table", "plot_diagnostics", "returns_table"]
+
+#: train_stats fields of the diagnostics, with their column titles.
+DIAGNOSTICS: tuple[tuple[str, str], ...] = (
+    ("approx_kl", "approx_kl"),
+    ("clip_fraction", "clip fraction"),
+    ("explained_variance", "explained var."),
+    ("std", "Gaussian std"),
+    ("std_median", "particle std (median)"),
+    ("weight_entropy_per_dim", "weight entropy / dim"),
+)
+
+
+def _groups(records: list[dict[str, Any]]) -> dict[tuple[str, str], list[dict[str, Any]]]:
+    latest = {r["key"]: r for r in records}
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    for r in latest.values():
+        groups[(r["job"]["env_id"], r["label"])].append(r)
+    return {k: sorted(v, key=lambda r: r["job"]["seed"]) for k, v in sorted(groups.items())}
+
+
+def returns_table(records: list[dict[str, Any]]) -> str:
+    """Markdown: deterministic and stochastic final / AUC returns per (env, policy), IQM [95% CI].
+
+    :param records: runner records with ``final_return_stochastic`` (``eval_stochastic=True``)
+    :return: the table
+    """
+    lines = [
+        "| env | policy | seeds | final, deterministic | final, stochastic | AUC, deterministic | AUC, stochastic "
+        "| resamplings per run |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for (env_id, label), rs in _groups(records).items():
+        if any("final_return_stochastic" not in r for r in rs):
+            raise ValueError(f"{env_id} {label}: records without a stochastic evaluation (run with --eval-stochastic)")
+        cols = [
+            _fmt(_iqm_ci(np.array([[r[k]] for r in rs])))
+            for k in ("final_return", "final_return_stochastic", "auc", "auc_stochastic")
+        ]
+        resampled = ", ".join(str(r["particles"]["resampled_total"]) for r in rs) if "particles" in rs[0] else "n/a"
+        lines.append(f"| {env_id} | {label} | {len(rs)} | {' | '.join(cols)} | {resampled} |")
+    return "\n".join(lines) + "\n"
+
+
+@functools.cache
+def _action_dim(env_id: str) -> int:
+    """Number of action dimensions of an env (the product of its Box shape)."""
+    import gymnasium as gym
+
+    from sb3_pfpn.benchmark.run import check_env_id
+
+    check_env_id(env_id)
+    env = gym.make(env_id)
+    try:
+        return int(np.prod(env.action_space.shape))  # type: ignore[arg-type]
+    finally:
+        env.close()
+
+
+def _series(record: dict[str, Any], field: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(timesteps, values)`` of one train_stats field (weight entropy divided by the action dimension)."""
+    stats = record["train_stats"]
+    if field == "weight_entropy_per_dim":
+        m = _action_dim(record["job"]["env_id"])
+        points = [(s["timesteps"], s["weight_entropy"] / m) for s in stats if "weight_entropy" in s]
+    else:
+        points = [(s["timesteps"], s[field]) for s in stats if field in s]
+    if not points:
+        return np.array([]), np.array([])
+    t, v = zip(*points, strict=True)
+    return np.asarray(t, dtype=float), np.asarray(v, dtype=float)
+
+
+def diagnostics_table(
+    records: list[dict[str, Any]], at: tuple[int, ...] = (50_000, 150_000, 300_000), window: int = 20_000
+) -> str:
+    """Markdown: the median over seeds of each diagnostic, averaged over the updates in
+    ``(t - window, t]`` for each ``t`` in ``at``; ``-`` where a policy does not log it.
+
+    :param records: runner records with ``train_stats``
+    :param at: budgets to read at
+    :param window: env steps of updates averaged per budget
+    :return: the table
+    """
+    head = " | ".join(title for _, title in DIAGNOSTICS)
+    lines = [f"| env | policy | steps | {head} |", "|---|---|---|" + "---|" * len(DIAGNOSTICS)]
+    for (env_id, label), rs in _groups(records).items():
+        for t in at:
+            cells = []
+            for field, _ in DIAGNOSTICS:
+                per_seed = []
+                for r in rs:
+                    steps, values = _series(r, field)
+                    mask = (steps > t - window) & (steps <= t)
+                    if mask.any():
+                        per_seed.append(float(values[mask].mean()))
+                cells.append(f"{np.median(per_seed):.3g}" if per_seed else "-")
+            lines.append(f"| {env_id} | {label} | {t // 1000}k | {' | '.join(cells)} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_diagnostics(records: list[dict[str, Any]], out_dir: str | Path, prefix: str = "diagnostics") -> list[Path]:
+    """One PNG per env: each diagnostic against steps, the median over seeds per policy.
+
+    :param records: runner records with ``train_stats``
+    :param out_dir: folder for the PNGs
+    :param prefix: file-name prefix (``<prefix>_<env>.png``)
+    :return: the written files
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    by_env: dict[str, dict[str, list[dict[str, Any]]]] = defaultdict(dict)
+    for (env_id, label), rs in _groups(records).items():
+        by_env[env_id][label] = rs
+    written = []
+    for env_id, by_label in sorted(by_env.items()):
+        fig, axes = plt.subplots(2, 3, figsize=(14, 7), dpi=110)
+        for ax, (field, title) in zip(axes.flat, DIAGNOSTICS, strict=True):
+            for label, rs in sorted(by_label.items()):
+                series = [_series(r, field) for r in rs]
+                series = [s for s in series if len(s[0])]
+                if not series:
+                    continue
+                n = min(len(s[0]) for s in series)
+                steps = series[0][0][:n]
+                ax.plot(steps, np.median([s[1][:n] for s in series], axis=0), label=f"{label} ({len(series)})", lw=1.2)
+            ax.set_title(title)
+            ax.set_xlabel("environment steps")
+            ax.grid(alpha=0.3)
+            if field == "approx_kl":
+                ax.set_yscale("log")
+        axes.flat[0].legend(fontsize=7)
+        fig.suptitle(f"PPO on {env_id}: per-update statistics, median over seeds")
+        fig.tight_layout()
+        target = Path(out_dir) / f"{prefix}_{env_id}.png"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(target)
+        plt.close(fig)
+        written.append(target)
+    return written

@@ -1,0 +1,46 @@
+"""The ablation report on real (tiny) runner records: returns table, diagnostics table and plot."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sb3_pfpn.benchmark import Job
+from sb3_pfpn.benchmark.run import run_job
+from sb3_pfpn.experiments.ablation_report import diagnostics_table, plot_diagnostics, returns_table
+
+
+@pytest.fixture(scope="module")
+def records() -> list[dict]:
+    jobs = [
+        Job("ppo", f, "Pendulum-v1", 0, 6144, eval_freq=2048, eval_episodes=1, eval_stochastic=True)
+        for f in ("gaussian", "pfpn")
+    ]
+    return [run_job(j) for j in jobs]
+
+
+def test_returns_table(records: list[dict]) -> None:
+    table = returns_table(records)
+    pfpn = next(line for line in table.splitlines() if "| pfpn10 |" in line)
+    final_stochastic = records[1]["final_return_stochastic"]
+    # one seed: the IQM and both CI ends are that seed's value; PFPN lists its resamplings (none in 6k steps)
+    assert f"{final_stochastic:.1f} [{final_stochastic:.1f}, {final_stochastic:.1f}]" in pfpn and pfpn.endswith("| 0 |")
+    assert next(line for line in table.splitlines() if "| gaussian |" in line).endswith("| n/a |")
+    no_stochastic = [{**records[0], "final_return_stochastic": None}]
+    del no_stochastic[0]["final_return_stochastic"]
+    with pytest.raises(ValueError, match="--eval-stochastic"):
+        returns_table(no_stochastic)
+
+
+def test_diagnostics_table_and_plot(records: list[dict], tmp_path: Path) -> None:
+    table = diagnostics_table(records, at=(4096,), window=4096)
+    rows = {line.split(" | ")[1]: line.split(" | ")[3:] for line in table.splitlines()[2:]}
+    gaussian, pfpn = rows["gaussian"], rows["pfpn10"]
+    kl = np.mean([s["approx_kl"] for s in records[1]["train_stats"] if s["timesteps"] <= 4096])
+    assert pfpn[0] == f"{kl:.3g}"
+    assert gaussian[3] != "-" and pfpn[3] == "-"  # the Gaussian logs its std, PFPN its particles'
+    assert gaussian[5].strip(" |") == "-" and 0 < float(pfpn[5].strip(" |")) <= np.log(10) + 1e-6
+    (png,) = plot_diagnostics(records, tmp_path)
+    assert png.name == "diagnostics_Pendulum-v1.png" and png.read_bytes()[:4] == b"\x89PNG"
