@@ -143,3 +143,21 @@ def test_state_dependent_particles_sample_from_their_own_row() -> None:
     assert samples.shape == (50, 3, 2)
     nearest = (samples.unsqueeze(-1) - loc).abs().amin(-1)
     assert nearest.max() < 1e-2
+
+
+@pytest.mark.parametrize("squash", [False, True])
+def test_acting_log_prob_path_matches_the_gradient_path(squash: bool) -> None:
+    """Without gradients log_prob takes a shorter path (cached weights, logsumexp); same values,
+    far actions included."""
+    g = th.Generator().manual_seed(3)
+    logits = th.randn(64, 5, 7, generator=g, requires_grad=True)
+    loc = th.randn(5, 7, generator=g, requires_grad=True)
+    log_scale = (0.3 * th.randn(5, 7, generator=g) - 1.0).requires_grad_()
+    mixture = ParticleMixture(logits, loc, log_scale.exp(), squash=squash, log_scale=log_scale)
+    x = mixture.sample() if squash else th.cat([mixture.sample()[:60], th.full((4, 5), 40.0)])
+    with_grad = mixture.log_prob(x)
+    assert with_grad.requires_grad
+    with th.no_grad():
+        without = ParticleMixture(logits, loc, log_scale.exp(), squash=squash, log_scale=log_scale).log_prob(x)
+    assert not without.requires_grad
+    th.testing.assert_close(without, with_grad.detach(), rtol=1e-5, atol=1e-4)

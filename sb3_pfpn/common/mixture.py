@@ -38,6 +38,9 @@ _Shape = th.Size | list[int] | tuple[int, ...]
 _MANUAL_SOFTMAX_NUMEL = 2048
 
 
+_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+
+
 def log_softmax(x: th.Tensor) -> th.Tensor:
     """``log_softmax`` over the last (particle) axis, fast for short axes and large batches.
 
@@ -157,8 +160,15 @@ class ParticleMixture(Distribution):
         :param x: points, ``(*batch, m)``
         :return: ``logsumexp_k(log w + log N(x; mu_k, sigma_k))``, ``(*batch, m)``
         """
-        # log w + log N(x; mu, sigma) = log w - log sigma - z^2 / 2 - log(2 pi) / 2, one fused pass
-        return fused.mixture_log_prob(self.logits, self.loc, self.log_scale, x)
+        # log w + log N(x; mu, sigma) = log w - log sigma - z^2 / 2 - log(2 pi) / 2
+        if not th.is_grad_enabled() or not (
+            self.logits.requires_grad or self.loc.requires_grad or self.log_scale.requires_grad or x.requires_grad
+        ):
+            # acting (no gradient): reuse the weights the draw already computed, six small ops
+            z = (x.unsqueeze(-1) - self.loc) / self.scale
+            joint = th.addcmul(self.log_weights - self.log_scale, z, z, value=-0.5)
+            return th.logsumexp(joint, dim=-1) - _HALF_LOG_2PI
+        return fused.mixture_log_prob(self.logits, self.loc, self.log_scale, x)  # one fused pass, closed-form backward
 
     def log_prob(self, value: th.Tensor) -> th.Tensor:
         """Exact log-density of an action vector.
