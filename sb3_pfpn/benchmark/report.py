@@ -181,13 +181,24 @@ def plot_curves(records: list[dict[str, Any]], out_dir: str | Path, prefix: str 
         ax.set_title(f"{algo.upper()} on {env_id}: IQM across seeds, 95% CI shaded")
         ax.grid(alpha=0.3)
         ax.legend()
-        fig.tight_layout()
-        target = Path(out_dir) / f"{prefix}_{algo}_{env_id}.png"
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(target)
-        plt.close(fig)
-        written.append(target)
+        written.append(save_figure(fig, Path(out_dir) / f"{prefix}_{algo}_{env_id}.png"))
     return written
+
+
+def save_figure(fig: Any, target: Path) -> Path:
+    """Lay out, write (creating the folder) and close a matplotlib figure.
+
+    :param fig: the figure
+    :param target: the PNG path
+    :return: ``target``
+    """
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(target)
+    plt.close(fig)
+    return target
 
 
 def value_at(curve: list[dict[str, float]], steps: int) -> float:

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_pfpn.benchmark.report import _fmt, _iqm_ci
+from sb3_pfpn.benchmark.report import _fmt, _iqm_ci, save_figure
 
 __all__ = ["diagnostics_table", "plot_diagnostics", "returns_table"]
 
@@ -160,10 +160,5 @@ def plot_diagnostics(records: list[dict[str, Any]], out_dir: str | Path, prefix:
                 ax.set_yscale("log")
         axes.flat[0].legend(fontsize=7)
         fig.suptitle(f"PPO on {env_id}: per-update statistics, median over seeds")
-        fig.tight_layout()
-        target = Path(out_dir) / f"{prefix}_{env_id}.png"
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(target)
-        plt.close(fig)
-        written.append(target)
+        written.append(save_figure(fig, Path(out_dir) / f"{prefix}_{env_id}.png"))
     return written
