@@ -41,6 +41,7 @@ def test_diagnostics_table_and_plot(records: list[dict], tmp_path: Path) -> None
     kl = np.mean([s["approx_kl"] for s in records[1]["train_stats"] if s["timesteps"] <= 4096])
     assert pfpn[0] == f"{kl:.3g}"
     assert gaussian[3] != "-" and pfpn[3] == "-"  # the Gaussian logs its std, PFPN its particles'
-    assert gaussian[5].strip(" |") == "-" and 0 < float(pfpn[5].strip(" |")) <= np.log(10) + 1e-6
+    assert gaussian[4] == "-" and float(pfpn[4]) > 0  # PFPN's mixture std at the visited states
+    assert gaussian[6].strip(" |") == "-" and 0 < float(pfpn[6].strip(" |")) <= np.log(10) + 1e-6
     (png,) = plot_diagnostics(records, tmp_path)
     assert png.name == "diagnostics_Pendulum-v1.png" and png.read_bytes()[:4] == b"\x89PNG"

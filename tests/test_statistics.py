@@ -116,3 +116,19 @@ def test_every_state_dict_entry_is_floating() -> None:
         params = model.get_parameters()
         params["policy"] = {k: th.rand_like(v) for k, v in params["policy"].items()}
         model.set_parameters(params)
+
+
+def test_action_spread_is_the_mixture_std_at_the_acted_states() -> None:
+    """``action_spread`` (logged as ``train/action_spread``) is the mean over acted states and
+    dimensions of the mixture's own std, ParticleMixture.variance ** 0.5; squashed heads have none."""
+    model = PPO("PFPNMlpPolicy", "Pendulum-v1", seed=0, policy_kwargs=dict(logits_gain=1.0))
+    head = model.policy.action_net
+    logits = th.randn(50, 1, 10, generator=th.Generator().manual_seed(0)) * 2
+    head.update_statistics(th.softmax(logits, -1))
+    expected = ParticleMixture(logits, head.loc.detach(), head.std.detach()).variance.sqrt().mean()
+    stats = head.pop_log_stats()
+    assert stats["action_spread"] == pytest.approx(float(expected), rel=1e-5)
+    assert np.isnan(head.pop_log_stats()["action_spread"])  # reset: no acted state since
+    sac_head = SAC("PFPNMlpPolicy", "Pendulum-v1", seed=0).actor.head
+    sac_head.update_statistics(th.full((3, 1, 10), 0.1))
+    assert "action_spread" not in sac_head.pop_log_stats()

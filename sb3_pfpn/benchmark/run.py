@@ -114,6 +114,7 @@ TRAIN_STAT_KEYS: tuple[str, ...] = (
     "train/explained_variance",
     "train/std",
     "train/weight_entropy",
+    "train/action_spread",
     "train/dead_particles",
     "train/resampled_total",
 )

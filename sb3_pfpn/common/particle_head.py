@@ -154,13 +154,14 @@ class ParticleHead(nn.Module):
     weight_max: th.Tensor
     weight_sum: th.Tensor
     log_entropy_sum: th.Tensor
+    log_spread_sum: th.Tensor
     log_states: th.Tensor
     n_acted: th.Tensor
     n_resampled: th.Tensor
     resample_pending: th.Tensor
 
     #: Buffers that pending acted states fold into; reading one first folds them (see :meth:`flush_statistics`).
-    _STAT_BUFFERS = frozenset({"weight_max", "weight_sum", "n_acted", "log_entropy_sum", "log_states"})
+    _STAT_BUFFERS = frozenset({"weight_max", "weight_sum", "n_acted", "log_entropy_sum", "log_spread_sum", "log_states"})
     #: Pending acted-state batches after which :meth:`observe` folds them anyway (bounds the memory held).
     MAX_PENDING = 4096
 
@@ -216,6 +217,7 @@ class ParticleHead(nn.Module):
         self.register_buffer("resample_pending", th.zeros((), dtype=th.float64))
         # Logging accumulators: non-persistent buffers (they follow .to(device), are not saved).
         self.register_buffer("log_entropy_sum", th.zeros(()), persistent=False)
+        self.register_buffer("log_spread_sum", th.zeros(()), persistent=False)
         self.register_buffer("log_states", th.zeros((), dtype=th.float64), persistent=False)
         # Plain (non-Module) state, kept in dicts: nn.Module.__setattr__ is slow on the per-step path.
         self._flags = {"tracking": False}
@@ -312,6 +314,13 @@ class ParticleHead(nn.Module):
         entropy_sum, states = buffers["log_entropy_sum"], buffers["log_states"]
         assert entropy_sum is not None and states is not None
         entropy_sum.add_(th.special.entr(w).sum())
+        if not self.squashed:  # the mixture's std per state and dimension (no closed form under tanh)
+            loc, var = self.loc.detach(), self.log_std.detach().mul(2.0).exp()
+            mean = (w * loc).sum(dim=-1)
+            spread = ((w * (var + loc * loc)).sum(dim=-1) - mean * mean).clamp_min_(0.0).sqrt_()
+            spread_sum = buffers["log_spread_sum"]
+            assert spread_sum is not None
+            spread_sum.add_(spread.mean(dim=-1).sum())
         states.add_(w.shape[0])
 
     @th.no_grad()
@@ -351,7 +360,9 @@ class ParticleHead(nn.Module):
 
         :return: ``dead_particles`` (now), ``resampled`` (particles rewritten since the last
             call), ``resampled_total``, ``weight_entropy`` (mean over acted states, summed
-            over dimensions; NaN if none)
+            over dimensions; NaN if none) and, for unsquashed (on-policy) heads,
+            ``action_spread``: the mixture's standard deviation, averaged over acted states and
+            action dimensions (what a Gaussian policy's ``std`` is to it)
         """
         self.flush_statistics()
         states = int(self.log_states)
@@ -362,8 +373,11 @@ class ParticleHead(nn.Module):
             "resampled_total": float(self._count["resampled"]),
             "weight_entropy": entropy,
         }
+        if not self.squashed:
+            stats["action_spread"] = float(self.log_spread_sum) / states if states else float("nan")
         self._count["logged_resampled"] = 0
         self.log_entropy_sum.zero_()
+        self.log_spread_sum.zero_()
         self.log_states.zero_()
         return stats
 

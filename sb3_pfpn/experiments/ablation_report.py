@@ -9,7 +9,7 @@ Reads runner records made with ``eval_stochastic=True`` (``scripts/run_ablation.
 - :func:`diagnostics_table`: per (env, policy) what PPO saw at a few budgets, medians over
   seeds of the updates in a window: approx_kl, clip fraction, explained variance, the policy's
   spread (the Gaussian's std; PFPN's median particle std and its weight entropy per action
-  dimension, ``log n`` for uniform weights);
+  dimension, ``log n`` for uniform weights, and its mixture std at the visited states);
 - :func:`plot_diagnostics`: those quantities against steps, one figure per env.
 """
 
@@ -32,6 +32,7 @@ DIAGNOSTICS: tuple[tuple[str, str], ...] = (
     ("clip_fraction", "clip fraction"),
     ("explained_variance", "explained var."),
     ("std", "Gaussian std"),
+    ("action_spread", "PFPN mixture std"),
     ("std_median", "particle std (median)"),
     ("weight_entropy_per_dim", "weight entropy / dim"),
 )
@@ -143,8 +144,11 @@ def plot_diagnostics(records: list[dict[str, Any]], out_dir: str | Path, prefix:
         by_env[env_id][label] = rs
     written = []
     for env_id, by_label in sorted(by_env.items()):
-        fig, axes = plt.subplots(2, 3, figsize=(14, 7), dpi=110)
-        for ax, (field, title) in zip(axes.flat, DIAGNOSTICS, strict=True):
+        fig, axes = plt.subplots(2, 4, figsize=(18, 7), dpi=110)
+        for ax, (field, title) in zip(axes.flat, (*DIAGNOSTICS, ("", "")), strict=True):
+            if not field:
+                ax.axis("off")
+                continue
             for label, rs in sorted(by_label.items()):
                 series = [_series(r, field) for r in rs]
                 series = [s for s in series if len(s[0])]
