@@ -20,7 +20,7 @@ def test_saved_run_is_evaluated_under_every_rule_and_resumes(tmp_path: Path) -> 
     assert json.loads((run_dir / "job.json").read_text())["policy_kwargs"] == {"logits_gain": 1.0}
     record = evaluate_run(run_dir, episodes=2)
     assert (record["label"], record["env_id"], record["seed"]) == ("pfpn10[logits_gain=1.0]", "Pendulum-v1", 3)
-    assert sorted(record["returns"]) == ["mean", "stochastic", "top"]
+    assert sorted(record["returns"]) == ["density", "mean", "stochastic", "top"]
     assert all(len(v) == 2 and max(v) < 0 for v in record["returns"].values())  # Pendulum returns are negative
     # "top" and "mean" are different actions of the same network: with gain-1 weights their returns differ
     assert record["returns"]["top"] != record["returns"]["mean"]
@@ -30,7 +30,10 @@ def test_saved_run_is_evaluated_under_every_rule_and_resumes(tmp_path: Path) -> 
     assert first == again and len(results.read_text().splitlines()) == 1
     table = rules_table(first)
     diff = np.mean(first[0]["returns"]["mean"]) - np.mean(first[0]["returns"]["top"])
-    assert "| Pendulum-v1 | pfpn10[logits_gain=1.0] | 1 |" in table and f"{diff:+.1f}" in table
+    assert "| Pendulum-v1 | pfpn10[logits_gain=1.0] | 1 |" in table and f"{diff:+.1f}, {int(diff > 0)}/1" in table
+    older = [{**first[0], "returns": {k: v for k, v in first[0]["returns"].items() if k != "density"}}]
+    row = rules_table(older).splitlines()[-1].split(" | ")
+    assert row[5] == "-" and row[-2] == "-"  # a rule a record lacks is left out, not guessed
 
 
 def test_non_runs_are_refused(tmp_path: Path) -> None:

@@ -107,6 +107,19 @@ def test_unknown_criterion_is_named() -> None:
 
 
 @pytest.mark.parametrize("algo", [PPO, SAC])
+def test_density_rule_acts_through_predict(algo) -> None:
+    model = algo("PFPNMlpPolicy", "Pendulum-v1", seed=0, policy_kwargs=dict(deterministic_action="density", logits_gain=1.0))
+    obs = np.array([[0.3, -0.8, 0.5]], dtype=np.float32)
+    policy = model.policy
+    with th.no_grad():
+        obs_t = th.as_tensor(obs)
+        mixture = policy.actor.get_mixture(obs_t) if algo is SAC else policy.get_distribution(obs_t).distribution
+        expected = mixture.density_mode().numpy()
+    expected = policy.unscale_action(expected) if algo is SAC else np.clip(expected, -2.0, 2.0)
+    np.testing.assert_allclose(model.predict(obs, deterministic=True)[0], expected, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("algo", [PPO, SAC])
 def test_deterministic_action_mean_is_the_weighted_particle_action(algo, tmp_path) -> None:
     """``deterministic_action="mean"`` predicts sum_k w_k f(mu_k) (f = tanh for SAC, scaled to the Box);
     the default stays the top particle's mean; the choice survives save/load."""
@@ -149,6 +162,25 @@ def test_mixture_deterministic_rules() -> None:
     assert th.allclose(squashed.deterministic("top"), th.tanh(th.tensor([[-0.5]])))
     with pytest.raises(ValueError, match="unknown deterministic rule"):
         plain.deterministic("median")
+
+
+def test_density_rule_picks_the_particle_mean_of_highest_mixture_density() -> None:
+    """Three adjacent mid-weight particles beat a lone heavier one by density (not by weight);
+    the result is checked against the density evaluated at every particle mean."""
+    from sb3_pfpn.common.mixture import ParticleMixture
+
+    loc = th.tensor([[-0.9, 0.0, 0.2, 0.4, 0.95]])
+    scale = th.full((1, 5), 0.25)
+    weights = th.tensor([[[0.3, 0.0, 0.23, 0.23, 0.24]]]) + 1e-6
+    mixture = ParticleMixture(weights.log(), loc, scale)
+    assert float(mixture.deterministic("top")) == pytest.approx(-0.9)
+    density = th.stack([mixture.log_prob(loc[:, [j]].expand(1, 1)) for j in range(5)], -1)
+    assert float(mixture.deterministic("density")) == pytest.approx(float(loc[0, density.argmax()]))
+    assert float(mixture.deterministic("density")) == pytest.approx(0.4)  # 0.23 + 0.23 e^-0.32 + 0.24 e^-2.42 > 0.3
+    squashed = ParticleMixture(weights.log(), loc, scale, squash=True)
+    assert float(squashed.deterministic("density")) == pytest.approx(float(th.tanh(mixture.deterministic("density"))))
+    batch = ParticleMixture(weights.log().expand(4, 1, 5), loc, scale)
+    assert batch.deterministic("density").shape == (4, 1)
 
 
 def test_td3_refuses_the_mean_deterministic_action() -> None:

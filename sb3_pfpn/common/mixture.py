@@ -302,8 +302,9 @@ class ParticleMixture(Distribution):
 
         :param rule: ``"top"``: :attr:`mode`, the highest-weight particle's mean (the reference's);
             ``"mean"``: the weight-averaged particle action ``sum_k w_k f(mu_k)``, ``f = tanh`` when
-            squashed (so it stays in ``[-1, 1]``), the identity otherwise (then it equals :attr:`mean`).
-            Unlike ``"top"`` it moves continuously with the weights instead of jumping between particles.
+            squashed (so it stays in ``[-1, 1]``), the identity otherwise (then it equals :attr:`mean`);
+            unlike ``"top"`` it moves continuously with the weights instead of jumping between
+            particles; ``"density"``: :meth:`density_mode`, the particle mean of highest mixture density
         :return: actions
         """
         if rule == "top":
@@ -311,7 +312,27 @@ class ParticleMixture(Distribution):
         if rule == "mean":
             loc = th.tanh(self.loc) if self.squash else self.loc
             return (self.weights * loc).sum(dim=-1)
-        raise ValueError(f"unknown deterministic rule {rule!r}; choose 'top' or 'mean'")
+        if rule == "density":
+            return self.density_mode()
+        raise ValueError(f"unknown deterministic rule {rule!r}; choose 'top', 'mean' or 'density'")
+
+    def density_mode(self) -> th.Tensor:
+        """The particle mean where the mixture's density is highest, per dimension, ``(*batch, m)``.
+
+        ``argmax_j p(mu_j)`` with ``p(x) = sum_k w_k N(x; mu_k, sigma_k)``: unlike the top weight it
+        counts the neighbours' mass, so a run of adjacent mid-weight particles beats a lone
+        slightly heavier one. The particles are state-independent, so the ``(m, n, n)`` kernel
+        ``N(mu_j; mu_k, sigma_k)`` is shared by the batch. Squashed mixtures are compared by their
+        pre-tanh density and the chosen mean is ``tanh``-ed.
+        """
+        loc, scale = self.loc, self.scale
+        if loc.dim() > 2 or scale.dim() > 2:  # state-dependent particles: a kernel per state
+            loc, scale = self._expanded(loc), self._expanded(scale)
+        z = (loc.unsqueeze(-1) - loc.unsqueeze(-2)) / scale.unsqueeze(-2)  # (..., m, n_j, n_k)
+        kernel = th.exp(-0.5 * z * z) / scale.unsqueeze(-2)
+        density = (self.weights.unsqueeze(-2) * kernel).sum(dim=-1)  # (*batch, m, n_j)
+        x = self._expanded(loc).gather(-1, density.argmax(dim=-1, keepdim=True)).squeeze(-1)
+        return th.tanh(x) if self.squash else x
 
     @property
     def mean(self) -> th.Tensor:

@@ -44,6 +44,16 @@ class ParticleOptions:
     :param resample_jitter: off-policy (tanh-squashed) actors only: revive a particle at
         ``atanh(tanh(mu_t) + resample_jitter * u)``, ``u ~ U(-1, 1)``, the reference's TD3/DDPG
         rule (its ``act_noise``, 0.1); ``None`` (ours) jitters by the target's pre-tanh std
+    :param resample_criterion: which weight statistic ``resample_threshold`` applies to:
+        ``"max"`` (reference), the particle's largest weight over the acted states since the
+        last check, so it is dead only if it is near zero in every state; ``"mean"`` (ours), its
+        average weight, so a particle that carries almost no mass is dead even if a few states
+        still use it
+    :param deterministic_action: what ``predict(deterministic=True)`` does: ``"top"``
+        (reference), the highest-weight particle's mean; ``"mean"`` (ours), the
+        weight-averaged particle action ``sum_k w_k f(mu_k)``; ``"density"`` (ours), the particle
+        mean where the mixture density is highest. Training is the same under every rule;
+        TD3/DDPG actors, whose action *is* the top particle, accept only ``"top"``
     """
 
     n_particles: int = 10

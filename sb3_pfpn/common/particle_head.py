@@ -49,8 +49,9 @@ RESAMPLE_TARGETS = ("live", "all")
 #: its largest weight over the acted states) or ``"mean"`` (ours: its average weight).
 RESAMPLE_CRITERIA = ("max", "mean")
 #: The deterministic action: ``"top"`` (the reference: the highest-weight particle's mean) or
-#: ``"mean"`` (ours: the weight-averaged particle action ``sum_k w_k f(mu_k)``).
-DETERMINISTIC_ACTIONS = ("top", "mean")
+#: ``"mean"`` (ours: the weight-averaged particle action ``sum_k w_k f(mu_k)``) or ``"density"``
+#: (ours: the particle mean where the mixture density is highest).
+DETERMINISTIC_ACTIONS = ("top", "mean", "density")
 
 
 @dataclass
@@ -137,7 +138,8 @@ class ParticleHead(nn.Module):
         a few states may still use it)
     :param deterministic_action: ``"top"`` (reference): the deterministic action is the
         highest-weight particle's mean; ``"mean"``: the weight-averaged particle action
-        ``sum_k w_k f(mu_k)`` (``f`` = ``tanh`` on squashed heads), see :meth:`ParticleMixture.deterministic`
+        ``sum_k w_k f(mu_k)`` (``f`` = ``tanh`` on squashed heads); ``"density"``: the particle
+        mean of highest mixture density; see :meth:`ParticleMixture.deterministic`
     :param resample_targets: ``"live"`` draws a dead particle's target among live particles
         (ours), ``"all"`` among all particles, dead ones included (the reference's PPO setting)
     :param reset_moments: give every revived entry its target's optimizer moments (ours; the

@@ -111,20 +111,35 @@ def evaluate_saved_runs(
 
 
 def rules_table(records: list[dict[str, Any]]) -> str:
-    """A markdown table per (env, label): the median over seeds of each rule's mean return, and the
-    per-seed difference ``mean - top`` (median, and how many seeds it is positive in)."""
+    """A markdown table per (env, label): the median over seeds of each rule's mean return and,
+    for every rule other than the reference's ``top``, the per-seed difference to ``top``
+    (median, and in how many seeds it is positive). Rules missing from some record of a group
+    (evaluated before that rule existed) are left out of that group's row."""
     groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for r in records:
         groups[(r["env_id"], r["label"])].append(r)
+    rules = [*DETERMINISTIC_ACTIONS, "stochastic"]
+    others = [rule for rule in rules if rule != "top"]
     lines = [
-        "| env | policy | seeds | top (reference) | mean | stochastic | mean - top, median | seeds mean > top |",
-        "|---|---|---|---|---|---|---|---|",
+        "| env | policy | seeds | "
+        + " | ".join(("top (reference)", *others))
+        + " | "
+        + " | ".join(f"{rule} - top: median, seeds > 0" for rule in others)
+        + " |",
+        "|---|---|---|" + "---|" * (len(rules) + len(others)),
     ]
     for (env_id, label), rs in sorted(groups.items()):
-        score = {rule: np.array([np.mean(r["returns"][rule]) for r in rs]) for rule in ("top", "mean", "stochastic")}
-        diff = score["mean"] - score["top"]
-        lines.append(
-            f"| {env_id} | {label} | {len(rs)} | {np.median(score['top']):.1f} | {np.median(score['mean']):.1f} | "
-            f"{np.median(score['stochastic']):.1f} | {np.median(diff):+.1f} | {int((diff > 0).sum())}/{len(rs)} |"
-        )
+        score = {
+            rule: np.array([np.mean(r["returns"][rule]) for r in rs])
+            for rule in rules
+            if all(rule in r["returns"] for r in rs)
+        }
+        cells = [f"{np.median(score[rule]):.1f}" if rule in score else "-" for rule in rules]
+        for rule in others:
+            if rule in score:
+                diff = score[rule] - score["top"]
+                cells.append(f"{np.median(diff):+.1f}, {int((diff > 0).sum())}/{len(rs)}")
+            else:
+                cells.append("-")
+        lines.append(f"| {env_id} | {label} | {len(rs)} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
