@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from sb3_pfpn.benchmark.report import compare_at_steps
+from sb3_pfpn.benchmark.report import compare_at_steps, display_label
 from sb3_pfpn.benchmark.run import load_records
 
 
@@ -27,7 +27,7 @@ def main() -> None:
     records = [
         r
         for r in records
-        if (args.labels is None or r["label"] in args.labels)
+        if (args.labels is None or display_label(r) in args.labels)
         and (args.envs is None or r["job"]["env_id"] in args.envs)
         and (args.seeds is None or r["job"]["seed"] in args.seeds)
     ]

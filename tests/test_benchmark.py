@@ -325,3 +325,36 @@ def test_job_records_stochastic_evaluation_and_per_update_train_stats(tmp_path: 
     assert stats[0]["std_median"] > 0
     with pytest.raises(ValueError, match="eval_stochastic"):
         Job("ppo", "pfpn", "Pendulum-v1", 0, 4096, eval_stochastic=1)  # type: ignore[arg-type]
+
+
+def test_display_label_writes_each_run_against_todays_logits_gain_default(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Runs are grouped by the gain they ran with: a record whose settings name no gain ran with
+    the 0.1 default (0.01); one that named today's default shows none."""
+    import sb3_pfpn.common.options as options
+    from sb3_pfpn.benchmark.report import display_label
+
+    def record(algo: str, family: str, policy_kwargs: dict, legacy: bool = False) -> dict:
+        job = Job(algo, family, "Pendulum-v1", 0, 1000, policy_kwargs=policy_kwargs)
+        settings = job.settings()
+        if legacy:
+            settings["policy_kwargs"].pop("logits_gain", None)
+        return {"job": job.to_dict(), "settings": settings, "label": job.label}
+
+    old_default = record("ppo", "pfpn", {}, legacy=True)
+    explicit_one = record("ppo", "pfpn", {"logits_gain": 1.0, "resample": False})
+    sac = record("sac", "pfpn", {"logits_gain": 1.0})
+    gaussian = record("ppo", "gaussian", {})
+    monkeypatch.setattr(options, "ON_POLICY_LOGITS_GAIN", 0.01)
+    assert [display_label(r) for r in (old_default, explicit_one, sac, gaussian)] == [
+        "pfpn10",
+        "pfpn10[logits_gain=1.0,resample=False]",
+        "pfpn10[logits_gain=1.0]",
+        "gaussian",
+    ]
+    monkeypatch.setattr(options, "ON_POLICY_LOGITS_GAIN", 1.0)  # after a switch of the default to 1.0
+    assert [display_label(r) for r in (old_default, explicit_one, sac, gaussian)] == [
+        "pfpn10[logits_gain=0.01]",
+        "pfpn10[resample=False]",
+        "pfpn10[logits_gain=1.0]",  # off-policy actors keep their own default
+        "gaussian",
+    ]

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ANCHORS", "aggregate", "plot_curves", "write_report"]
+__all__ = ["ANCHORS", "aggregate", "display_label", "plot_curves", "write_report"]
 
 #: rl-baselines3-zoo benchmark scores (Gaussian, tuned, gSDE, budget in steps), from BENCHMARKS.md.
 ANCHORS: dict[tuple[str, str], tuple[float, str]] = {
@@ -31,6 +31,36 @@ ANCHORS: dict[tuple[str, str], tuple[float, str]] = {
     ("sac", "ReacherBulletEnv-v0"): (18.1, "300k"),
 }
 _REPS = 2000
+
+
+#: Algorithms whose PFPN policies take the on-policy logits-gain default.
+_ON_POLICY = frozenset({"ppo", "a2c"})
+
+
+def display_label(record: dict[str, Any]) -> str:
+    """A record's policy label, written against the package's current PFPN defaults.
+
+    The label in a record is its job's (the family and the policy kwargs the job named). An
+    on-policy PFPN run whose effective logits-layer gain differs from today's default
+    (:data:`~sb3_pfpn.common.options.ON_POLICY_LOGITS_GAIN`) shows it (``pfpn10[logits_gain=0.01]``),
+    and one that named today's default explicitly shows none, so every table and plot groups
+    runs by what they ran with. A record whose settings name no gain was made with the 0.1 default,
+    :data:`~sb3_pfpn.common.options.LEGACY_ON_POLICY_LOGITS_GAIN`.
+
+    :param record: a runner record (``job``, ``settings``, ``label``)
+    :return: the label to show and group by
+    """
+    from sb3_pfpn.common.options import LEGACY_ON_POLICY_LOGITS_GAIN, ON_POLICY_LOGITS_GAIN
+
+    job = record["job"]
+    if job.get("family") != "pfpn" or job.get("algo") not in _ON_POLICY or "settings" not in record:
+        return str(record["label"])
+    gain = record["settings"]["policy_kwargs"].get("logits_gain", LEGACY_ON_POLICY_LOGITS_GAIN)
+    knobs = {k: v for k, v in job.get("policy_kwargs", {}).items() if k != "logits_gain"}
+    if gain is not None and gain != ON_POLICY_LOGITS_GAIN:
+        knobs["logits_gain"] = gain
+    label = f"pfpn{job['n_particles']}"
+    return label + ("[" + ",".join(f"{k}={v}" for k, v in sorted(knobs.items())) + "]" if knobs else "")
 
 
 def _iqm_ci(scores: np.ndarray, seed: int = 0) -> tuple[float, float, float]:
@@ -53,7 +83,7 @@ def aggregate(records: list[dict[str, Any]]) -> dict[str, Any]:
     latest = {r["key"]: r for r in records}
     groups: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
     for r in latest.values():
-        groups[(r["job"]["algo"], r["job"]["env_id"], r["label"])].append(r)
+        groups[(r["job"]["algo"], r["job"]["env_id"], display_label(r))].append(r)
     cells = []
     for (algo, env_id, label), rs in sorted(groups.items()):
         rs.sort(key=lambda r: r["job"]["seed"])
@@ -164,7 +194,7 @@ def plot_curves(records: list[dict[str, Any]], out_dir: str | Path, prefix: str 
     latest = {r["key"]: r for r in records}
     groups: dict[tuple[str, str], dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
     for r in latest.values():
-        groups[(r["job"]["algo"], r["job"]["env_id"])][r["label"]].append(r)
+        groups[(r["job"]["algo"], r["job"]["env_id"])][display_label(r)].append(r)
     written = []
     for (algo, env_id), by_label in sorted(groups.items()):
         fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
@@ -230,7 +260,7 @@ def compare_at_steps(records: list[dict[str, Any]], steps: int) -> str:
     groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for r in records:
         if r["curve"][-1]["timesteps"] >= steps:
-            groups[(r["job"]["env_id"], r["label"])].append(r)
+            groups[(r["job"]["env_id"], display_label(r))].append(r)
     lines = [
         f"| env | policy | seeds | return at {steps // 1000}k, median (min to max) | per seed "
         f"| AUC to {steps // 1000}k, median | resamplings per run |",

@@ -311,7 +311,8 @@ def run_job(
         target = Path(save_dir) / job.key.replace("/", "_")
         target.mkdir(parents=True, exist_ok=True)
         model.save(target / "model.zip")
-        (target / "job.json").write_text(json.dumps(job.to_dict(), sort_keys=True), encoding="utf-8")
+        saved = {**job.to_dict(), "settings": job.settings()}  # the settings as run (defaults change)
+        (target / "job.json").write_text(json.dumps(saved, sort_keys=True), encoding="utf-8")
         if isinstance(env, VecNormalize):
             env.save(str(target / "vecnormalize.pkl"))
     env.close()

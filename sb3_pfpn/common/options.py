@@ -12,7 +12,19 @@ import numpy as np
 from sb3_pfpn.common.checks import GAUSSIAN_ONLY_KWARGS, check_particle_kwargs, check_unknown_kwargs
 from sb3_pfpn.common.particle_head import DETERMINISTIC_ACTIONS, RESAMPLE_CRITERIA, RESAMPLE_TARGETS, ParticleHead
 
-__all__ = ["GAUSSIAN_ONLY_KWARGS", "ParticleOptions", "split_policy_kwargs"]
+__all__ = [
+    "GAUSSIAN_ONLY_KWARGS",
+    "LEGACY_ON_POLICY_LOGITS_GAIN",
+    "ON_POLICY_LOGITS_GAIN",
+    "ParticleOptions",
+    "split_policy_kwargs",
+]
+
+#: The logits-layer gain of on-policy PFPN policies when ``logits_gain`` is None.
+ON_POLICY_LOGITS_GAIN = 0.01
+#: The on-policy default of sb3-pfpn 0.1 (SB3's action-head gain): benchmark records whose settings
+#: name no ``logits_gain`` were made with it.
+LEGACY_ON_POLICY_LOGITS_GAIN = 0.01
 #: Positional arguments of every SB3 policy constructor.
 _POSITIONAL = frozenset({"self", "observation_space", "action_space", "lr_schedule", "args", "kwargs"})
 

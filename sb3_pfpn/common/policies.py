@@ -22,7 +22,7 @@ from torch import nn
 
 from sb3_pfpn.common.checks import check_box_space
 from sb3_pfpn.common.distributions import PFPNDistribution
-from sb3_pfpn.common.options import GAUSSIAN_ONLY_KWARGS, ParticleOptions, split_policy_kwargs
+from sb3_pfpn.common.options import GAUSSIAN_ONLY_KWARGS, ON_POLICY_LOGITS_GAIN, ParticleOptions, split_policy_kwargs
 from sb3_pfpn.common.particle_head import ParticleHead, called_from_collection, even_particles
 
 __all__ = [
@@ -113,7 +113,7 @@ class PFPNOnPolicyMixin:
             module_gains: dict[nn.Module, float] = {
                 self.features_extractor: np.sqrt(2),  # type: ignore[attr-defined]
                 self.mlp_extractor: np.sqrt(2),  # type: ignore[attr-defined]
-                self.action_net: 0.01 if gain is None else gain,
+                self.action_net: ON_POLICY_LOGITS_GAIN if gain is None else gain,
                 self.value_net: 1,
             }
             if not self.share_features_extractor:  # type: ignore[attr-defined]

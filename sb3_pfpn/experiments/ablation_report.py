@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_pfpn.benchmark.report import _fmt, _iqm_ci, save_figure
+from sb3_pfpn.benchmark.report import _fmt, _iqm_ci, display_label, save_figure
 
 __all__ = ["diagnostics_table", "plot_diagnostics", "returns_table"]
 
@@ -42,7 +42,7 @@ def _groups(records: list[dict[str, Any]]) -> dict[tuple[str, str], list[dict[st
     latest = {r["key"]: r for r in records}
     groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for r in latest.values():
-        groups[(r["job"]["env_id"], r["label"])].append(r)
+        groups[(r["job"]["env_id"], display_label(r))].append(r)
     return {k: sorted(v, key=lambda r: r["job"]["seed"]) for k, v in sorted(groups.items())}
 
 

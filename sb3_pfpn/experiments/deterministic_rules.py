@@ -27,6 +27,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_pfpn.benchmark.grid import Job
+from sb3_pfpn.benchmark.report import display_label
 from sb3_pfpn.benchmark.run import ALGO_CLASSES, _particle_head, check_env_id
 from sb3_pfpn.common.particle_head import DETERMINISTIC_ACTIONS
 
@@ -53,8 +54,13 @@ def evaluate_run(run_dir: str | Path, episodes: int = 10) -> dict[str, Any]:
             "or scripts/run_ablation.py --save-dir"
         )
     if (run_dir / "job.json").is_file():
-        job = Job(**json.loads((run_dir / "job.json").read_text(encoding="utf-8")))
-        algo, label, env_id, seed = job.algo, job.label, job.env_id, job.seed
+        saved = json.loads((run_dir / "job.json").read_text(encoding="utf-8"))
+        settings = saved.pop("settings", None)
+        job = Job(**saved)
+        # the label against today's defaults, from the settings the run had (saved with it since
+        # they were written to job.json; before that, the job's settings today)
+        label = display_label({"job": job.to_dict(), "settings": settings or job.settings(), "label": job.label})
+        algo, env_id, seed = job.algo, job.env_id, job.seed
     else:  # saved before job.json was written: <algo>_<label>_<env>_seed<k>_<hash>
         parts = run_dir.name.split("_")
         if len(parts) < 5 or parts[0] not in ALGO_CLASSES or not parts[-2].startswith("seed"):
