@@ -27,7 +27,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=10, help="episodes per rule and run")
     parser.add_argument("--results", required=True, help="JSONL file (resumable)")
     parser.add_argument("--table", default=None, help="write the markdown table here too")
-    parser.add_argument("--match", default="pfpn", help="only run folders whose name contains this")
+    parser.add_argument("--match", default="", help="only PFPN run folders whose name also contains this")
     args = parser.parse_args()
     th.set_num_threads(1)
     records = evaluate_saved_runs(args.save_dir, args.episodes, args.results, match=args.match)

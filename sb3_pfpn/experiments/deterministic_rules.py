@@ -43,8 +43,9 @@ def evaluate_run(run_dir: str | Path, episodes: int = 10) -> dict[str, Any]:
     :param run_dir: a folder with ``model.zip``, ``job.json`` (and ``vecnormalize.pkl`` when the
         job normalised), as ``run_job(save_dir=...)`` writes it
     :param episodes: episodes per rule; every rule sees the same eval-env seeds
-    :return: ``{"run": name, "algo", "label", "env_id", "seed", "returns": {rule: [episode returns]}}``,
-        rules ``top``, ``mean`` and ``stochastic``
+    :return: ``{"run": name, "algo", "label", "env_id", "seed", "returns": {rule: [episode returns]}}``
+        (rules ``top``, ``mean``, ``density`` and ``stochastic``) and, with a ``job.json``, the
+        ``job`` and the ``settings`` it ran with
     :raises ValueError: when the folder is not a saved run or its policy is not a PFPN policy
     """
     run_dir = Path(run_dir)
@@ -59,13 +60,16 @@ def evaluate_run(run_dir: str | Path, episodes: int = 10) -> dict[str, Any]:
         job = Job(**saved)
         # the label against today's defaults, from the settings the run had (saved with it since
         # they were written to job.json; before that, the job's settings today)
-        label = display_label({"job": job.to_dict(), "settings": settings or job.settings(), "label": job.label})
+        settings = settings or job.settings()
+        label = display_label({"job": job.to_dict(), "settings": settings, "label": job.label})
         algo, env_id, seed = job.algo, job.env_id, job.seed
+        provenance: dict[str, Any] = {"job": job.to_dict(), "settings": settings}
     else:  # saved before job.json was written: <algo>_<label>_<env>_seed<k>_<hash>
         parts = run_dir.name.split("_")
         if len(parts) < 5 or parts[0] not in ALGO_CLASSES or not parts[-2].startswith("seed"):
             raise ValueError(f"{run_dir}: no job.json and the name is not <algo>_<label>_<env>_seed<k>_<hash>")
         algo, label, env_id, seed = parts[0], "_".join(parts[1:-3]), parts[-3], int(parts[-2].removeprefix("seed"))
+        provenance = {}
     check_env_id(env_id)
     model: BaseAlgorithm = ALGO_CLASSES[algo].load(run_dir / "model.zip", device="cpu")
     head = _particle_head(model)
@@ -84,18 +88,26 @@ def evaluate_run(run_dir: str | Path, episodes: int = 10) -> dict[str, Any]:
         )
         returns[rule] = [float(r) for r in episode_returns]  # type: ignore[union-attr]
         env.close()
-    return {"run": run_dir.name, "algo": algo, "label": label, "env_id": env_id, "seed": seed, "returns": returns}
+    return {
+        "run": run_dir.name,
+        "algo": algo,
+        "label": label,
+        "env_id": env_id,
+        "seed": seed,
+        "returns": returns,
+        **provenance,
+    }
 
 
 def evaluate_saved_runs(
-    save_dir: str | Path, episodes: int = 10, results: str | Path | None = None, match: str = "pfpn"
+    save_dir: str | Path, episodes: int = 10, results: str | Path | None = None, match: str = ""
 ) -> list[dict[str, Any]]:
     """:func:`evaluate_run` for every saved PFPN run under ``save_dir`` (resumable through ``results``).
 
     :param save_dir: the grid's save folder
     :param episodes: episodes per rule
     :param results: JSONL file; runs already in it are skipped, new ones appended as they finish
-    :param match: only run folders whose label contains this
+    :param match: only PFPN run folders whose name also contains this (an env id, a label)
     :return: every record (earlier ones from ``results`` included)
     """
     done: dict[str, dict[str, Any]] = {}
@@ -104,7 +116,7 @@ def evaluate_saved_runs(
             if line.strip():
                 record = json.loads(line)
                 done[record["run"]] = record
-    runs = sorted(p for p in Path(save_dir).iterdir() if (p / "model.zip").is_file() and match in p.name)
+    runs = sorted(p for p in Path(save_dir).iterdir() if (p / "model.zip").is_file() and "_pfpn" in p.name and match in p.name)
     for run_dir in runs:
         if run_dir.name in done:
             continue
@@ -122,8 +134,8 @@ def rules_table(records: list[dict[str, Any]]) -> str:
     (median, and in how many seeds it is positive). Rules missing from some record of a group
     (evaluated before that rule existed) are left out of that group's row."""
     groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
-    for r in records:
-        groups[(r["env_id"], r["label"])].append(r)
+    for r in records:  # grouped by what the runs ran with, against today's defaults, when known
+        groups[(r["env_id"], display_label(r) if "settings" in r else r["label"])].append(r)
     rules = [*DETERMINISTIC_ACTIONS, "stochastic"]
     others = [rule for rule in rules if rule != "top"]
     lines = [
