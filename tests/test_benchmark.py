@@ -137,8 +137,18 @@ def test_published_grid_files() -> None:
     from sb3_pfpn.benchmark.gridfile import load_grid
 
     quick = load_grid(REPO / "benchmarks" / "grids" / "quick.yml")
-    # the grid file is the quick tier as published: the same 30 job keys as its results file
-    assert {j.key for j in quick.jobs()} == {r["key"] for r in load_records(REPO / quick.results)}
+    # the grid file is the quick tier as published: the same 30 jobs as its results file; its
+    # PFPN jobs have new keys since the on-policy logits-gain default changed (0.2), and the
+    # published PFPN records show as the old default's
+    from sb3_pfpn.benchmark.report import display_label
+
+    published = load_records(REPO / quick.results)
+    jobs = quick.jobs()
+    assert len(jobs) == len(published) == 30
+    assert {j.key for j in jobs if j.family != "pfpn"} == {r["key"] for r in published if r["job"]["family"] != "pfpn"}
+    assert {j.key for j in jobs if j.family == "pfpn"}.isdisjoint(r["key"] for r in published)
+    assert {display_label(r) for r in published if r["job"]["family"] == "pfpn"} == {"pfpn10[logits_gain=0.01]"}
+    assert {j.settings()["policy_kwargs"]["logits_gain"] for j in jobs if j.family == "pfpn"} == {1.0}
     full = load_grid(REPO / "benchmarks" / "grids" / "full.yml")
     jobs = full.jobs()
     assert len(jobs) == 5 * 5 * (3 + 2)  # 5 tasks x 5 seeds x (PPO: 3 families, SAC: no DISCRETE)

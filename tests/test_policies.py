@@ -51,10 +51,15 @@ def test_action_range_overrides_infinite_bounds() -> None:
     th.testing.assert_close(loc, th.tensor([[-3.0, 0.0, 3.0]] * 2))
 
 
-def test_initial_weights_are_near_uniform_with_ortho_init() -> None:
-    policy = make_policy(spaces.Box(-1.0, 1.0, (3,)))
-    w = policy.get_distribution(th.randn(64, 5)).distribution.weights
+def test_initial_weights_are_near_uniform_with_sb3_gain_and_state_dependent_by_default() -> None:
+    obs = th.randn(64, 5)
+    sb3_style = make_policy(spaces.Box(-1.0, 1.0, (3,)), logits_gain=0.01)  # the 0.1 default
+    w = sb3_style.get_distribution(obs).distribution.weights
     assert th.allclose(w, th.full_like(w, 0.1), atol=0.01)
+    reference = make_policy(spaces.Box(-1.0, 1.0, (3,)))  # the reference's gain 1.0, the default since 0.2
+    w = reference.get_distribution(obs).distribution.weights
+    assert not th.allclose(w, th.full_like(w, 0.1), atol=0.01)
+    assert float(w.std(dim=0).mean()) > 0.01  # the weights differ across states from the start
 
 
 def test_evaluate_actions_agrees_with_get_distribution() -> None:

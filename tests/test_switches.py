@@ -19,7 +19,7 @@ def gram(weight: th.Tensor) -> th.Tensor:
     return w @ w.T
 
 
-@pytest.mark.parametrize(("gain", "expected"), [(None, 0.01), (1.0, 1.0), (0.3, 0.3)])
+@pytest.mark.parametrize(("gain", "expected"), [(None, 1.0), (0.01, 0.01), (0.3, 0.3)])
 def test_on_policy_logits_gain(gain: float | None, expected: float) -> None:
     kwargs = {} if gain is None else {"logits_gain": gain}
     model = PPO("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=kwargs, seed=0)

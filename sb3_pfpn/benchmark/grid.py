@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass, field
 from itertools import product
 from typing import Any
 
+from sb3_pfpn.common.options import ON_POLICY_LOGITS_GAIN
 from sb3_pfpn.train import PPO_REFERENCE_KWARGS
 
 __all__ = ["ALGO_SETTINGS", "POLICY_FAMILIES", "Job", "expand_grid"]
@@ -141,6 +142,10 @@ class Job:
         if knob:
             policy_kwargs[knob] = getattr(self, knob)
         policy_kwargs.update(self.policy_kwargs)
+        if self.family == "pfpn" and self.algo in ("ppo", "a2c"):
+            # the effective gain enters the settings (and so the key): a change of the default
+            # makes new records, and records without it ran with the 0.1 default (report.display_label)
+            policy_kwargs.setdefault("logits_gain", ON_POLICY_LOGITS_GAIN)
         settings = {
             "algo": self.algo,
             "policy": self.policy,

@@ -20,8 +20,10 @@ __all__ = [
     "split_policy_kwargs",
 ]
 
-#: The logits-layer gain of on-policy PFPN policies when ``logits_gain`` is None.
-ON_POLICY_LOGITS_GAIN = 0.01
+#: The logits-layer gain of on-policy PFPN policies when ``logits_gain`` is None: the reference's
+#: 1.0 since sb3-pfpn 0.2 (0.1 used SB3's action-head 0.01; the A/B behind the change is on the
+#: results page).
+ON_POLICY_LOGITS_GAIN = 1.0
 #: The on-policy default of sb3-pfpn 0.1 (SB3's action-head gain): benchmark records whose settings
 #: name no ``logits_gain`` were made with it.
 LEGACY_ON_POLICY_LOGITS_GAIN = 0.01
@@ -50,9 +52,10 @@ class ParticleOptions:
     :param reset_moments: give every revived entry its target's optimizer moments (ours: its
         next steps are then its target's, see spec/PFPN.md §3); ``False`` leaves them stale as
         the reference does
-    :param logits_gain: orthogonal-init gain of the logits layer. ``None``: SB3's convention,
-        0.01 for on-policy policies (with ``ortho_init``), PyTorch's default ``Linear`` init for
-        off-policy actors (as SB3 initialises their Gaussian heads); 1.0 is the reference's
+    :param logits_gain: orthogonal-init gain of the logits layer. ``None``: the reference's 1.0
+        for on-policy policies (with ``ortho_init``; :data:`ON_POLICY_LOGITS_GAIN`), PyTorch's
+        default ``Linear`` init for off-policy actors (as SB3 initialises their Gaussian heads);
+        0.01 is SB3's action-head gain, the on-policy default of sb3-pfpn 0.1
     :param resample_jitter: off-policy (tanh-squashed) actors only: revive a particle at
         ``atanh(tanh(mu_t) + resample_jitter * u)``, ``u ~ U(-1, 1)``, the reference's TD3/DDPG
         rule (its ``act_noise``, 0.1); ``None`` (ours) jitters by the target's pre-tanh std

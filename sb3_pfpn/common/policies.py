@@ -107,8 +107,8 @@ class PFPNOnPolicyMixin:
         self.action_net = self.make_particle_head(self.mlp_extractor.latent_dim_pi)  # type: ignore[attr-defined]
         self.value_net = nn.Linear(self.mlp_extractor.latent_dim_vf, 1)  # type: ignore[attr-defined]
         if self.ortho_init:  # type: ignore[attr-defined]
-            # SB3's gains; the logits layer gets SB3's action-head 0.01 (initial weights near uniform)
-            # unless logits_gain is set (the reference: 1.0, its output layer has no activation).
+            # SB3's gains; the logits layer gets the reference's 1.0 (its output layer has no
+            # activation) unless logits_gain is set (0.01: SB3's action-head gain, near-uniform weights).
             gain = self.particle_options.logits_gain
             module_gains: dict[nn.Module, float] = {
                 self.features_extractor: np.sqrt(2),  # type: ignore[attr-defined]
