@@ -38,7 +38,8 @@ def main() -> None:
             f"# Deterministic rules on saved PFPN runs\n\nCommand: `{shlex.join(['python', *sys.argv])}`, "
             f"{dt.date.today().isoformat()}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}. "
             f"{args.episodes} episodes per rule and run, eval env seeded `seed + 10000` for every rule. "
-            "`top`: the highest-weight particle's mean (reference); `mean`: the weight-averaged particle action.\n\n"
+            "`top`: the highest-weight particle's mean (reference); `mean`: the weight-averaged particle action; "
+            "`density`: the particle mean of highest mixture density.\n\n"
         )
         Path(args.table).write_text(header + table + "\n", encoding="utf-8")
 
