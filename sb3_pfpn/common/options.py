@@ -53,7 +53,7 @@ class ParticleOptions:
         next steps are then its target's, see spec/PFPN.md §3); ``False`` leaves them stale as
         the reference does
     :param logits_gain: orthogonal-init gain of the logits layer. ``None``: the reference's 1.0
-        for on-policy policies (with ``ortho_init``; :data:`ON_POLICY_LOGITS_GAIN`), PyTorch's
+        for on-policy policies (with ``ortho_init``; ``ON_POLICY_LOGITS_GAIN``), PyTorch's
         default ``Linear`` init for off-policy actors (as SB3 initialises their Gaussian heads);
         0.01 is SB3's action-head gain, the on-policy default of sb3-pfpn 0.1
     :param resample_jitter: off-policy (tanh-squashed) actors only: revive a particle at

@@ -139,7 +139,7 @@ class ParticleHead(nn.Module):
     :param deterministic_action: ``"top"`` (reference): the deterministic action is the
         highest-weight particle's mean; ``"mean"``: the weight-averaged particle action
         ``sum_k w_k f(mu_k)`` (``f`` = ``tanh`` on squashed heads); ``"density"``: the particle
-        mean of highest mixture density; see :meth:`ParticleMixture.deterministic`
+        mean of highest mixture density; see :meth:`sb3_pfpn.common.mixture.ParticleMixture.deterministic`
     :param resample_targets: ``"live"`` draws a dead particle's target among live particles
         (ours), ``"all"`` among all particles, dead ones included (the reference's PPO setting)
     :param reset_moments: give every revived entry its target's optimizer moments (ours; the
