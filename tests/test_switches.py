@@ -188,3 +188,13 @@ def test_td3_refuses_the_mean_deterministic_action() -> None:
         TD3("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=dict(deterministic_action="mean"))
     with pytest.raises(ValueError, match="deterministic_action must be one of"):
         PPO("PFPNMlpPolicy", "Pendulum-v1", policy_kwargs=dict(deterministic_action="median"))
+
+
+def test_particle_head_rejects_unknown_rules_directly() -> None:
+    from sb3_pfpn.common.particle_head import ParticleHead
+
+    loc, std = np.zeros((1, 3)), np.ones((1, 3))
+    with pytest.raises(ValueError, match="resample_criterion must be one of"):
+        ParticleHead(4, loc, std, resample_criterion="median")
+    with pytest.raises(ValueError, match="deterministic_action must be one of"):
+        ParticleHead(4, loc, std, deterministic_action="argmax")

@@ -195,6 +195,12 @@ class ParticleHead(nn.Module):
         self.reset_moments = reset_moments
         self.logits_gain = logits_gain
         self.resample_jitter = resample_jitter
+        for name, value, allowed in (
+            ("resample_criterion", resample_criterion, RESAMPLE_CRITERIA),
+            ("deterministic_action", deterministic_action, DETERMINISTIC_ACTIONS),
+        ):
+            if value not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
         self.resample_criterion = resample_criterion
         self.deterministic_action = deterministic_action
         self.squashed = squashed
