@@ -8,6 +8,7 @@ import torch as th
 from scipy import stats
 from torch.distributions import Categorical, Independent, MixtureSameFamily, Normal
 
+from sb3_pfpn.common import mixture as mixture_module
 from sb3_pfpn.common.mixture import ParticleMixture, tanh_log_det_jacobian
 
 
@@ -66,8 +67,12 @@ def mixture_cdf(x: np.ndarray, w: np.ndarray, loc: np.ndarray, scale: np.ndarray
 
 
 @pytest.mark.parametrize("squash", [False, True])
-def test_samples_follow_the_density(squash: bool) -> None:
-    """Chi-square goodness of fit of 200k samples against the mixture CDF (fixed seed)."""
+@pytest.mark.parametrize("gather_first", [True, False])
+def test_samples_follow_the_density(squash: bool, gather_first: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Chi-square goodness of fit of 200k samples against the mixture CDF (fixed seed), on both
+    draw paths: gather the chosen particles first (large draws) or draw every particle (small ones)."""
+    if not gather_first:
+        monkeypatch.setattr(mixture_module, "_GATHER_FIRST_NUMEL", 10**9)
     logits, loc, scale = random_params(1, 1, 4, seed=3)
     dist = ParticleMixture(logits.float(), loc.float(), scale.float(), squash=squash)
     th.manual_seed(0)
@@ -134,13 +139,14 @@ def test_far_actions_are_finite_with_finite_gradients(squash: bool) -> None:
     assert th.isfinite(logits.grad).all() and logits.grad.abs().sum() > 0
 
 
-def test_state_dependent_particles_sample_from_their_own_row() -> None:
+@pytest.mark.parametrize("n_samples", [50, 500])  # 50: every particle drawn; 500: gather first
+def test_state_dependent_particles_sample_from_their_own_row(n_samples: int) -> None:
     """Batched ``loc``/``scale`` (not the PFPN case, but supported) pick from their own batch row."""
     logits = th.zeros(3, 2, 4)
     loc = th.arange(24, dtype=th.float32).view(3, 2, 4) * 10
     dist = ParticleMixture(logits, loc, th.full((3, 2, 4), 1e-4))
-    samples = dist.sample(th.Size([50]))
-    assert samples.shape == (50, 3, 2)
+    samples = dist.sample(th.Size([n_samples]))
+    assert samples.shape == (n_samples, 3, 2)
     nearest = (samples.unsqueeze(-1) - loc).abs().amin(-1)
     assert nearest.max() < 1e-2
 

@@ -48,6 +48,22 @@ def _reduce_to(grad: th.Tensor, like: th.Tensor) -> th.Tensor:
     return grad if grad.shape == like.shape else grad.sum_to_size(like.shape)
 
 
+def _scatter_to(values: th.Tensor, index: th.Tensor, shape: th.Size, like: th.Tensor) -> th.Tensor:
+    """Put ``values`` ``(*batch, m)`` at particle ``index`` ``(*batch, m, 1)`` of ``shape`` and sum to ``like``'s shape.
+
+    For state-independent particles (``like`` is ``(m, n)``) this is one ``index_add_`` into ``m * n``
+    entries instead of a ``(*batch, m, n)`` zero tensor, a scatter and a reduction over the batch (on the CPU;
+    CUDA keeps the scatter, which stays deterministic).
+    """
+    m, n = shape[-2], shape[-1]
+    if like.shape == (m, n) and values.device.type == "cpu":  # index_add_ is not deterministic on CUDA
+        slots = (index.squeeze(-1) + th.arange(m, device=index.device) * n).reshape(-1)  # flat (i, k) per sample
+        out = th.zeros(m * n, dtype=values.dtype, device=values.device)
+        return out.index_add_(0, slots, values.reshape(-1)).view(m, n)
+    hit = th.zeros(shape, dtype=values.dtype, device=values.device).scatter_(-1, index, values.unsqueeze(-1))
+    return _reduce_to(hit, like)
+
+
 class _MixtureLogProb(th.autograd.Function):
     @staticmethod
     def forward(ctx: Any, logits: th.Tensor, loc: th.Tensor, log_scale: th.Tensor, x: th.Tensor) -> th.Tensor:
@@ -126,14 +142,16 @@ class _StraightThroughSample(th.autograd.Function):
         # Gumbel noise -log(-log U), then the particles' eps: the same draws, in the same order, as
         # the plain formulation (tests replay them)
         u = th.rand(shape, dtype=dtype, device=device).clamp_min_(th.finfo(dtype).tiny)
-        scores = logits - (-u.log()).log()
-        k = scores.argmax(dim=-1, keepdim=True)
+        scores = logits - u.log_().neg_().log_()  # in place: u is not needed again
+        # one max gives both the draw (argmax of logits + g) and the softmax's shift (T > 0 keeps the argmax)
+        top, k = scores.max(dim=-1, keepdim=True)
         eps = th.randn(shape, dtype=dtype, device=device)
         x_all = th.addcmul(loc, scale, eps)
         f_all = th.tanh(x_all) if squash else x_all
         x = x_all.gather(-1, k).squeeze(-1)
         action = f_all.gather(-1, k).squeeze(-1)
-        y, _ = _softmax_parts(scores if temperature == 1.0 else scores / temperature)
+        e = (scores - top).exp_() if temperature == 1.0 else ((scores - top) / temperature).exp_()
+        y = e.div_(e.sum(dim=-1, keepdim=True))  # softmax((logits + g) / T)
         centred = f_all - (y * f_all).sum(dim=-1, keepdim=True)  # f_k - sum_j y_j f_j
         ctx.save_for_backward(y, centred, k, eps.gather(-1, k), action, loc, scale)
         ctx.temperature, ctx.squash, ctx.shape = temperature, squash, shape
@@ -156,13 +174,9 @@ class _StraightThroughSample(th.autograd.Function):
         grad_loc = grad_scale = None
         if ctx.needs_input_grad[1] or ctx.needs_input_grad[2]:
             # only the selected particle's sample carries the forward value: d x / d mu_k = h_k
-            hit = th.zeros(ctx.shape, dtype=y.dtype, device=y.device).scatter_(-1, k, particle.unsqueeze(-1))
-            if ctx.needs_input_grad[1]:
-                grad_loc = _reduce_to(hit, loc)
-            if ctx.needs_input_grad[2]:
-                hit_scale = th.zeros(ctx.shape, dtype=y.dtype, device=y.device)
-                hit_scale.scatter_(-1, k, particle.unsqueeze(-1) * eps_k)  # d x / d sigma_k = h_k eps_k
-                grad_scale = _reduce_to(hit_scale, scale)
+            # (and d x / d sigma_k = h_k eps_k)
+            grad_loc = _scatter_to(particle, k, ctx.shape, loc) if ctx.needs_input_grad[1] else None
+            grad_scale = _scatter_to(particle * eps_k.squeeze(-1), k, ctx.shape, scale) if ctx.needs_input_grad[2] else None
         return grad_logits, grad_loc, grad_scale, None, None, None
 
 
@@ -203,8 +217,7 @@ class _StraightThroughMode(th.autograd.Function):
         grad_loc = None
         if ctx.needs_input_grad[1]:
             particle = grad * (1.0 - action * action) if ctx.squash else grad
-            hit = th.zeros(ctx.shape, dtype=w.dtype, device=w.device).scatter_(-1, k, particle.unsqueeze(-1))
-            grad_loc = _reduce_to(hit, loc)
+            grad_loc = _scatter_to(particle, k, ctx.shape, loc)
         return grad_logits, grad_loc, None
 
 

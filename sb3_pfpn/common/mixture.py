@@ -36,6 +36,8 @@ _Shape = th.Size | list[int] | tuple[int, ...]
 #: From this many elements on, the softmaxes over the (short) particle axis are written out:
 #: torch's CPU kernels are ~4x slower than plain ops for a last dimension of ~10.
 _MANUAL_SOFTMAX_NUMEL = 2048
+#: Draws of at least this many particle values gather the chosen particles before drawing normals.
+_GATHER_FIRST_NUMEL = 2048
 
 
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
@@ -217,9 +219,10 @@ class ParticleMixture(Distribution):
     def sample_pre_tanh(self, sample_shape: _Shape = _EMPTY) -> th.Tensor:
         """Draw the pre-tanh value: particle ``k ~ Cat(w)``, then ``mu_k + sigma_k * eps``.
 
-        Every particle gets a normal draw and the chosen one is kept: fewer (and cheaper) tensor
-        operations than gathering the chosen means and stds first, which is what the per-step
-        acting path pays for.
+        Small draws (acting: a few states) give every particle a normal draw and keep the chosen
+        one, fewer tensor operations than gathering the chosen means and stds first; large ones
+        (a replay minibatch of SAC's target) gather first and draw one normal per dimension,
+        ``n`` times fewer random numbers.
 
         :param sample_shape: leading sample shape
         :return: samples, ``(*sample_shape, *batch, m)``
@@ -227,9 +230,14 @@ class ParticleMixture(Distribution):
         with th.no_grad():
             idx = self._draw_indices(sample_shape)
             shape = (*idx.shape[:-1], self.n_particles)
-            eps = th.randn(shape, dtype=self.logits.dtype, device=self.logits.device)
-            x_all = th.addcmul(self.loc.detach(), self.scale.detach(), eps)
-            return x_all.gather(-1, idx).squeeze(-1)
+            dtype, device = self.logits.dtype, self.logits.device
+            loc, scale = self.loc.detach(), self.scale.detach()
+            if idx.numel() * self.n_particles < _GATHER_FIRST_NUMEL:
+                eps = th.randn(shape, dtype=dtype, device=device)
+                return th.addcmul(loc, scale, eps).gather(-1, idx).squeeze(-1)
+            loc_k = loc.expand(shape).gather(-1, idx).squeeze(-1)
+            scale_k = scale.expand(shape).gather(-1, idx).squeeze(-1)
+            return th.addcmul(loc_k, scale_k, th.randn(idx.shape[:-1], dtype=dtype, device=device))
 
     def sample(self, sample_shape: _Shape = _EMPTY) -> th.Tensor:
         """Draw actions, ``(*sample_shape, *batch, m)`` (``tanh``-ed when squashed)."""
