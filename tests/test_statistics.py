@@ -132,3 +132,22 @@ def test_action_spread_is_the_mixture_std_at_the_acted_states() -> None:
     sac_head = SAC("PFPNMlpPolicy", "Pendulum-v1", seed=0).actor.head
     sac_head.update_statistics(th.full((3, 1, 10), 0.1))
     assert "action_spread" not in sac_head.pop_log_stats()
+
+
+@pytest.mark.parametrize("squashed", [True, False])
+def test_gradient_phase_folds_only_on_policy_heads(squashed: bool) -> None:
+    """At ``train_freq=1`` a squashed (off-policy) head keeps acted states queued across gradient
+    phases (a fold per step costs a dozen tensor ops); an unsquashed one folds once per rollout,
+    while its particles are still those the states were acted with. Reads see the same numbers."""
+    head = ParticleHead(4, np.zeros((2, 3)), np.ones((2, 3)), squashed=squashed)
+    logits = th.randn(5, 2, 3)
+    with head.tracking():
+        head.observe(ParticleMixture(logits, head.loc, head.std, squash=squashed))
+    head.mark_gradient_phase()
+    assert len(head._pending) == (1 if squashed else 0)
+    assert head.resample_pending.item() == 1.0  # the buffer follows its Python mirror when read
+    th.testing.assert_close(head.weight_max, th.softmax(logits, -1).amax(0))  # reading folds the queue
+    assert not head._pending and int(head.n_acted) == 5
+    assert head.maybe_resample() is None and head.resample_pending.item() == 0.0
+    head.mark_gradient_phase()
+    assert head.state_dict()["resample_pending"].item() == 1.0  # and when saved

@@ -259,6 +259,8 @@ class ParticleHead(nn.Module):
         # (tests, plots, the resampling) sees the same numbers as with per-step updates.
         if name in ParticleHead._STAT_BUFFERS:
             self.flush_statistics()
+        elif name == "resample_pending":  # written from its Python mirror only when read or saved
+            self._set_counter("resample_pending", float(self._count["pending"]))
         return super().__getattr__(name)
 
     # ----- forward and statistics ---------------------------------------------------
@@ -391,6 +393,7 @@ class ParticleHead(nn.Module):
 
     def _save_to_state_dict(self, destination: dict[str, Any], prefix: str, keep_vars: bool) -> None:
         self.flush_statistics()
+        self._set_counter("resample_pending", float(self._count["pending"]))
         super()._save_to_state_dict(destination, prefix, keep_vars)
 
     def _load_from_state_dict(self, state_dict: Mapping[str, Any], prefix: str, *args: Any, **kwargs: Any) -> None:
@@ -411,12 +414,16 @@ class ParticleHead(nn.Module):
     def mark_gradient_phase(self) -> None:
         """Record that a gradient phase ran: a due resampling may happen at the next collection.
 
-        Also folds the acted states of the collection that just ended into the statistics.
+        Unsquashed (on-policy) heads also fold the acted states of the collection that just ended
+        into the statistics here, once per rollout: their ``action_spread`` uses the particles the
+        states were acted with. Squashed (off-policy) heads keep them queued until the statistics
+        are read, a resampling check or :attr:`MAX_PENDING`: at ``train_freq=1`` a fold per step
+        would cost a dozen small tensor operations per step for nothing. The ``resample_pending``
+        buffer is written from its Python mirror when it is read or saved.
         """
-        self.flush_statistics()
-        if not self._count["pending"]:
-            self._count["pending"] = 1
-            self._set_counter("resample_pending", 1.0)
+        if not self.squashed:
+            self.flush_statistics()
+        self._count["pending"] = 1
 
     def maybe_resample(self, optimizer: th.optim.Optimizer | None = None) -> ResamplePlan | None:
         """Resample if enabled, a gradient phase ran since the last collection, and the
@@ -428,7 +435,6 @@ class ParticleHead(nn.Module):
         if not self._count["pending"]:
             return None
         self._count["pending"] = 0
-        self._set_counter("resample_pending", 0.0)
         if not self.resample or self._count["acted"] < self.resample_interval:
             return None
         return self.resample_particles(optimizer)
