@@ -6,6 +6,7 @@ import math
 
 import gymnasium as gym
 import numpy as np
+import pytest
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
@@ -29,18 +30,20 @@ def test_tile_indices_match_tile_coding() -> None:
         np.testing.assert_array_equal(dense[k], want)
 
 
-def test_copdac_q_twin_equals_the_package_update() -> None:
-    """Transition by transition, the numpy COPDAC-Q and ``DPG("LinearPolicy")`` on TileCoding keep equal weights."""
+@pytest.mark.parametrize("bounded", [False, True])
+def test_copdac_q_twin_equals_the_package_update(bounded: bool) -> None:
+    """Transition by transition, the numpy COPDAC-Q and ``DPG("LinearPolicy")`` on TileCoding keep equal
+    weights, with the paper's unbounded linear actor and with ``bounded_actor=True``."""
     env_id, gamma, alphas = "sb3_pfpn/PuddleWorld-v0", 0.999, dict(alpha_theta=0.1, alpha_w=0.5, alpha_v=0.5)
     env = gym.make(env_id)
-    model = DPG(
-        "LinearPolicy", env_id, gamma=gamma, seed=0, **alphas,
-        policy_kwargs=dict(features_extractor_class=TileCoding, features_extractor_kwargs=dict(n_tilings=8, n_tiles=6)),
-    )  # fmt: skip
+    tiles = dict(features_extractor_class=TileCoding, features_extractor_kwargs=dict(n_tilings=8, n_tiles=6))
+    model = DPG("LinearPolicy", env_id, gamma=gamma, seed=0, **alphas, policy_kwargs=dict(bounded_actor=bounded, **tiles))
+    assert model.policy.actor.is_bounded_linear is bounded
     with th.no_grad():
         for p in model.policy.parameters():
             p.zero_()
-    twin = COPDACQ(TileIndices(env.observation_space, 8, 6), env.action_space.low, env.action_space.high, gamma, 0, **alphas)
+    low, high = env.action_space.low, env.action_space.high
+    twin = COPDACQ(TileIndices(env.observation_space, 8, 6), low, high, gamma, 0, bounded=bounded, **alphas)
     rng = np.random.default_rng(1)
     step = {k: float(fn(1.0)) for k, fn in model._alpha_fns.items()}
     for k in range(30):
@@ -62,6 +65,11 @@ def test_copdac_q_twin_equals_the_package_update() -> None:
     np.testing.assert_allclose(value.weight.detach().numpy()[0], twin.v, rtol=1e-4, atol=1e-5)
     np.testing.assert_allclose(float(value.bias), twin.v_b, rtol=1e-4, atol=1e-5)
     assert np.abs(twin.theta).max() > 0  # the actor did move
+    obs = rng.uniform(0, 1, (5, 2)).astype(np.float32)
+    mu = model.policy.actor(th.as_tensor(obs)).detach().numpy()
+    np.testing.assert_allclose(mu, [twin.mean_action(o) for o in obs], rtol=1e-4, atol=1e-6)
+    if bounded:
+        assert np.all((mu >= low) & (mu <= high))
 
 
 def one_tile_learner(cls: type, **kwargs: float) -> SAC:

@@ -20,15 +20,19 @@ def autograd_jacobian(policy: DPGPolicy, obs: th.Tensor) -> th.Tensor:
     return th.stack([th.cat([g.reshape(-1) for g in row]) for row in rows], 1)
 
 
-def test_closed_form_linear_jacobian_is_phi_kron_identity() -> None:
-    """LinearPolicy on tile coding, m = 2 (puddle world): J(s) = phi(s) (x) I_2 (plus I_2 for the bias)."""
+@pytest.mark.parametrize("bounded", [False, True])
+def test_closed_form_linear_jacobian_is_phi_kron_identity(bounded: bool) -> None:
+    """LinearPolicy on tile coding, m = 2 (puddle world): J(s) = phi(s) (x) I_2 (plus I_2 for the bias);
+    with ``bounded_actor=True`` each column scaled by the BoxSquash slope. Both equal autograd's J."""
     model = DPG(
         "LinearPolicy",
         "sb3_pfpn/PuddleWorld-v0",
-        policy_kwargs=dict(features_extractor_class=TileCoding, features_extractor_kwargs=dict(n_tilings=3, n_tiles=4)),
+        policy_kwargs=dict(
+            features_extractor_class=TileCoding, features_extractor_kwargs=dict(n_tilings=3, n_tiles=4), bounded_actor=bounded
+        ),
         seed=0,
     )
-    assert model.policy.actor.is_linear
+    assert model.policy.actor.is_linear is not bounded and model.policy.actor.is_bounded_linear is bounded
     with th.no_grad():
         for p in model.policy.actor.parameters():
             p.normal_()

@@ -107,6 +107,11 @@ class LinearLearner:
 class COPDACQ(LinearLearner):
     """COPDAC-Q with a linear actor ``mu(s) = theta^T phi(s) + b`` and behaviour ``N(mu(s), sigma_beta^2)``.
 
+    ``bounded=True`` is the twin of ``LinearPolicy`` with ``bounded_actor=True``:
+    ``mu(s) = low + (tanh(theta^T phi(s) + b) + 1) (high - low) / 2``, so ``J(s)`` gains the factor
+    ``g = d mu / d pre = (1 - tanh^2) (high - low) / 2`` per action dimension (a deviation: the
+    paper's linear actors are unbounded).
+
     :param features: the tile coder
     :param low: action lower bounds ``(m,)``
     :param high: action upper bounds ``(m,)``
@@ -116,6 +121,7 @@ class COPDACQ(LinearLearner):
     :param alpha_w: step size of the compatible weights
     :param alpha_v: step size of the baseline
     :param sigma_beta: behaviour std as a fraction of the half-range
+    :param bounded: squash the actor's output into the action box (see above)
     """
 
     name = "copdac_q"
@@ -131,28 +137,39 @@ class COPDACQ(LinearLearner):
         alpha_w: float = 1e-2,
         alpha_v: float = 1e-2,
         sigma_beta: float = 0.5,
+        bounded: bool = False,
     ) -> None:
         super().__init__(features, low, high, gamma, seed)
         self.alpha_theta, self.alpha_w, self.alpha_v, self.sigma_beta = alpha_theta, alpha_w, alpha_v, sigma_beta
+        self.bounded = bounded
         self.theta, self.b = np.zeros((self.m, self.d)), np.zeros(self.m)
         self.w_theta, self.w_b = np.zeros((self.m, self.d)), np.zeros(self.m)
 
+    def _mean_and_slope(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``mu(s)`` and ``g = d mu / d pre`` (ones when unbounded), ``(m,)`` each."""
+        pre = self.c * self.theta[:, idx].sum(1) + self.b
+        if not self.bounded:
+            return pre, np.ones(self.m)
+        t = np.tanh(pre)
+        return self.low + (t + 1.0) * self.half_range, (1.0 - t * t) * self.half_range
+
     def mean(self, idx: np.ndarray) -> np.ndarray:
-        return self.c * self.theta[:, idx].sum(1) + self.b
+        return self._mean_and_slope(idx)[0]
 
     def behaviour(self, obs: np.ndarray) -> np.ndarray:
         return self.mean_action(obs) + self.sigma_beta * self.half_range * self.rng.normal(size=self.m)
 
     def update(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminal: bool) -> float:
         idx, idx2 = self.features(obs), self.features(next_obs)
-        diff = np.clip(action, self.low, self.high) - self.mean(idx)  # the stored (capped) action, as in DPG
-        jw = self.c * self.w_theta[:, idx].sum(1) + self.w_b  # J(s)^T w, (m,)
+        mu, g = self._mean_and_slope(idx)
+        diff = np.clip(action, self.low, self.high) - mu  # the stored (capped) action, as in DPG
+        jw = g * (self.c * self.w_theta[:, idx].sum(1) + self.w_b)  # J(s)^T w, (m,)
         v_next = 0.0 if terminal else self.value(idx2)
         delta = reward + self.gamma * v_next - self.value(idx) - float(diff @ jw)  # (16)
-        self.theta[:, idx] += self.alpha_theta * self.c * jw[:, None]  # (20) theta += alpha J J^T w
-        self.b += self.alpha_theta * jw
-        self.w_theta[:, idx] += self.alpha_w * delta * self.c * diff[:, None]  # (21) w += alpha delta phi(s, a)
-        self.w_b += self.alpha_w * delta * diff
+        self.theta[:, idx] += self.alpha_theta * self.c * (g * jw)[:, None]  # (20) theta += alpha J J^T w
+        self.b += self.alpha_theta * g * jw
+        self.w_theta[:, idx] += self.alpha_w * delta * self.c * (g * diff)[:, None]  # (21) w += alpha delta phi(s, a)
+        self.w_b += self.alpha_w * delta * g * diff
         self.v[idx] += self.alpha_v * delta * self.c  # (22)
         self.v_b += self.alpha_v * delta
         return delta

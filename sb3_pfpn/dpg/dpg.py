@@ -24,7 +24,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples, Schedule
 from torch.func import functional_call, jvp, vjp, vmap
 
-from sb3_pfpn.dpg.policies import DPGPolicy, LinearPolicy, MlpPolicy
+from sb3_pfpn.dpg.policies import BoxSquash, DPGPolicy, LinearPolicy, MlpPolicy
 
 __all__ = ["DPG", "DivergenceError"]
 
@@ -273,15 +273,18 @@ class DPG(OffPolicyAlgorithm):
         """``mu(s)`` and the Jacobian ``J(s) = grad_theta mu_theta(s)`` per sample, from one actor forward.
 
         Linear actor on parameter-free features (``LinearPolicy``): the closed form
-        ``J(s) = phi(s) (x) I_m`` (plus ``I_m`` for the bias). Otherwise one forward and ``m * B``
-        vector-Jacobian products (``vmap``), i.e. one batched backward pass.
+        ``J(s) = phi(s) (x) I_m`` (plus ``I_m`` for the bias); bounded (``bounded_actor=True``),
+        its columns are scaled by ``d mu_j / d pre_j = (1 - tanh(pre_j)^2) (high_j - low_j) / 2``.
+        Otherwise one forward and ``m * B`` vector-Jacobian products (``vmap``), i.e. one batched
+        backward pass.
 
         :param obs: observations ``(B, ...)``
         :param feats: the (parameter-free) features of ``obs`` ``(B, d)`` when already computed
         :return: ``mu`` ``(B, m)`` and ``J`` ``(B, n, m)``
         """
         actor = self.policy.actor
-        if actor.is_linear:
+        bounded = actor.is_bounded_linear
+        if actor.is_linear or bounded:
             feats = actor.features(obs) if feats is None else feats  # (B, d)
             layer = actor.head[0]
             assert isinstance(layer, th.nn.Linear)
@@ -290,7 +293,13 @@ class DPG(OffPolicyAlgorithm):
             jac = (feats[:, None, :, None] * eye[None, :, None, :]).reshape(batch, -1, m)  # (B, m*d, m) row-major weight
             if layer.bias is not None:
                 jac = th.cat([jac, eye.expand(batch, m, m)], dim=1)
-            return layer(feats), jac
+            pre = layer(feats)  # (B, m)
+            if not bounded:
+                return pre, jac
+            squash = actor.head[1]
+            assert isinstance(squash, BoxSquash)
+            t = th.tanh(pre)
+            return squash.low + (t + 1.0) * squash.half_range, jac * ((1.0 - t * t) * squash.half_range).unsqueeze(1)
         with th.enable_grad():
             mu = actor(obs)  # (B, m), the one forward
             rows = _per_output_grads(mu.reshape(-1), self.policy.actor_params)  # (B*m, n): row (b, j) = grad mu_j(s_b)
@@ -312,7 +321,7 @@ class DPG(OffPolicyAlgorithm):
         """
         policy = self.policy
         gq = self.variant == "copdac_gq"
-        if policy.actor.is_linear or actions.shape[0] * actions.shape[1] <= 8:
+        if policy.actor.is_linear or policy.actor.is_bounded_linear or actions.shape[0] * actions.shape[1] <= 8:
             mu, jac = self.actor_jacobian(obs, feats)
             diff = actions - mu
             jw = th.einsum("bnm,n->bm", jac, policy.w)

@@ -4,7 +4,9 @@
 action Box by a scaled tanh, and an MLP baseline V^v.
 ``LinearPolicy``: ``mu_theta(s) = theta^T phi(s)`` and ``V^v(s) = v^T phi(s) + b`` on fixed
 features (e.g. :class:`~sb3_pfpn.common.features.TileCoding`), as in the paper (unbounded; the
-environment caps the actions).
+environment caps the actions). ``LinearPolicy`` with ``bounded_actor=True`` squashes the linear
+output into the Box (``low + (tanh(theta^T phi) + 1) / 2 (high - low)``), a deviation that keeps
+``mu(s)`` where the stored (capped) actions are.
 """
 
 from __future__ import annotations
@@ -77,6 +79,16 @@ class _FeatureNet(nn.Module):
     def is_linear(self) -> bool:
         """A single ``nn.Linear`` on parameter-free features: the Jacobian has a closed form."""
         return self.has_fixed_features and len(self.head) == 1 and isinstance(self.head[0], nn.Linear)
+
+    @property
+    def is_bounded_linear(self) -> bool:
+        """An ``nn.Linear`` then :class:`BoxSquash` on parameter-free features (closed-form Jacobian too)."""
+        return (
+            self.has_fixed_features
+            and len(self.head) == 2
+            and isinstance(self.head[0], nn.Linear)
+            and isinstance(self.head[1], BoxSquash)
+        )
 
 
 class DPGPolicy(BasePolicy):
@@ -238,6 +250,9 @@ class MlpPolicy(DPGPolicy):
 
 class LinearPolicy(DPGPolicy):
     """Linear actor ``theta^T phi(s)`` and linear baseline on fixed features, as in the paper.
+
+    ``bounded_actor=True`` (default False, the paper's) squashes the actor's output into the
+    action Box with :class:`BoxSquash`; the Jacobian keeps its closed form.
 
     :param args: as :class:`DPGPolicy`
     :param kwargs: as :class:`DPGPolicy`; ``net_arch`` and ``value_net_arch`` are ``[]``
