@@ -54,6 +54,9 @@ def report(args: argparse.Namespace, runs: list[dict[str, Any]]) -> list[str]:
     lines = [
         "# DPG paper 5.2 by its protocol: COPDAC-Q vs SAC vs OffPAC (incremental, linear, tile coding)",
         "",
+        "`copdac_q` is the paper's unbounded linear actor; `copdac_q_bounded` (a deviation) squashes it into the "
+        'action box, the twin of `DPG("LinearPolicy", policy_kwargs=dict(bounded_actor=True))`.',
+        "",
         f"- command: `{info['command']}`; date: {info['date']}; machine: {info['cpu_model']}, {info['cpu_count']} cores",
         f"- {args.steps} training steps per run; episodes cut at {args.max_episode_steps} steps (training and tests); "
         "gamma 0.99 "
@@ -128,7 +131,7 @@ def main(argv: list[str] | None = None) -> None:
     """Run the missing jobs of both phases, then rebuild the table and figures."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--envs", nargs="+", default=list(ENVS))
-    parser.add_argument("--methods", nargs="+", default=["copdac_q", "sac", "offpac"])
+    parser.add_argument("--methods", nargs="+", default=["copdac_q", "copdac_q_bounded", "sac", "offpac"])
     parser.add_argument("--steps", type=int, default=30_000)
     parser.add_argument("--eval-every", type=int, default=5_000)
     parser.add_argument("--eval-episodes", type=int, default=1)

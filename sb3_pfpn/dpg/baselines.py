@@ -34,7 +34,17 @@ import numpy as np
 
 from sb3_pfpn.common.features import TileCoding
 
-__all__ = ["COPDACQ", "LEARNERS", "SAC", "LinearLearner", "OffPAC", "TileIndices", "evaluate_mean_policy", "run_learner"]
+__all__ = [
+    "COPDACQ",
+    "LEARNERS",
+    "SAC",
+    "BoundedCOPDACQ",
+    "LinearLearner",
+    "OffPAC",
+    "TileIndices",
+    "evaluate_mean_policy",
+    "run_learner",
+]
 
 
 class TileIndices:
@@ -279,7 +289,22 @@ class OffPAC(_GaussianActorCritic):
         return delta
 
 
-LEARNERS: dict[str, type[LinearLearner]] = {"copdac_q": COPDACQ, "sac": SAC, "offpac": OffPAC}
+class BoundedCOPDACQ(COPDACQ):
+    """:class:`COPDACQ` with ``bounded=True``: the twin of ``DPG("LinearPolicy", policy_kwargs=dict(bounded_actor=True))``."""
+
+    name = "copdac_q_bounded"
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("bounded", True)
+        super().__init__(*args, **kwargs)
+
+
+LEARNERS: dict[str, type[LinearLearner]] = {
+    "copdac_q": COPDACQ,
+    "copdac_q_bounded": BoundedCOPDACQ,
+    "sac": SAC,
+    "offpac": OffPAC,
+}
 
 
 def evaluate_mean_policy(

@@ -28,17 +28,22 @@ GAMMA = {"sb3_pfpn/PuddleWorld-v0": 0.999}
 TILES = {"n_tilings": 8, "n_tiles": 6}
 
 
+#: COPDAC-Q's critic step sizes (alpha_w = alpha_v); 0.01 since every puddle-world config above it diverged
+#: with the paper's unbounded actor.
+COPDAC_CRITIC_STEPS = [1e-2, 1e-1, 1.0]
 #: SAC's and OffPAC's (alpha_theta, alpha_v) grid; alpha_sigma = alpha_theta.
 STOCHASTIC_GRID = ([1e-3, 1e-2], [1e-1, 1.0])
 
 
 def default_grid() -> dict[str, list[dict[str, float]]]:
     """Each method's step-size grid (the paper sweeps step sizes; it does not give its grids)."""
+    copdac = [
+        {"alpha_theta": at, "alpha_w": aw, "alpha_v": aw, "sigma_beta": 0.5}
+        for at, aw in itertools.product([1e-3, 1e-2], COPDAC_CRITIC_STEPS)
+    ]
     return {
-        "copdac_q": [
-            {"alpha_theta": at, "alpha_w": aw, "alpha_v": aw, "sigma_beta": 0.5}
-            for at, aw in itertools.product([1e-3, 1e-2], [1e-1, 1.0])
-        ],
+        "copdac_q": copdac,
+        "copdac_q_bounded": [dict(c) for c in copdac],
         "sac": [{"alpha_theta": at, "alpha_v": av} for at, av in itertools.product(*STOCHASTIC_GRID)],
         "offpac": [{"alpha_theta": at, "alpha_v": av, "sigma_beta": 0.5} for at, av in itertools.product(*STOCHASTIC_GRID)],
     }
