@@ -115,4 +115,16 @@ def test_defaults_check_records_the_issue_case() -> None:
     record = run_default("Pendulum-v1", 0, 300, eval_episodes=1)
     assert not record["diverged"] and record["n_updates"] == 300 and record["final_return"] < 0
     table = summarize([record])
-    assert table[-1].startswith("| dpg | Pendulum-v1 | 300 | [0] | 0 |")
+    assert table[-1].startswith("| dpg | defaults | Pendulum-v1 | 300 | [0] | 0 |")
+
+
+def test_defaults_check_runs_documented_settings_and_counts_goals() -> None:
+    """The check also runs a documented setting (LinearPolicy, noise_std) and records goal-reaching episodes."""
+    from sb3_pfpn.dpg.defaults_check import run_default, summarize
+
+    kwargs = dict(gamma=0.999, noise_std=0.5, policy_kwargs=dict(bounded_actor=True, features_extractor_class="TileCoding"))
+    record = run_default("sb3_pfpn/PuddleWorld-v0", 0, 200, eval_episodes=1, policy="LinearPolicy", **kwargs)
+    assert record["policy"] == "LinearPolicy" and set(record["overrides"]) == {"gamma", "noise_std", "policy_kwargs"}
+    assert record["final_terminated"] in (0.0, 1.0) and not record["diverged"]
+    row = summarize([record])[-1]
+    assert row.startswith("| dpg | LinearPolicy gamma=0.999, noise_std=0.5, policy_kwargs=") and row.endswith("seeds) |")

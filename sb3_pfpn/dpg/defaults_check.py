@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import time
 from pathlib import Path
 from typing import Any
@@ -37,8 +38,12 @@ ENVS: dict[str, str | None] = {
 }
 
 
-def evaluate(model: BaseAlgorithm, env_id: str, episodes: int, seed: int) -> float:
-    """Mean undiscounted return of the deterministic actor over ``episodes`` episodes (seeds ``seed + k``)."""
+def evaluate(model: BaseAlgorithm, env_id: str, episodes: int, seed: int, terminated_out: list[bool] | None = None) -> float:
+    """Mean undiscounted return of the deterministic actor over ``episodes`` episodes (seeds ``seed + k``).
+
+    :param terminated_out: if given, one flag per episode is appended: it ended by termination (a
+        goal: puddle world, mountain car), not by the time limit
+    """
     env = gym.make(env_id)
     returns = []
     for k in range(episodes):
@@ -50,25 +55,40 @@ def evaluate(model: BaseAlgorithm, env_id: str, episodes: int, seed: int) -> flo
             total += float(reward)
             done = terminated or truncated
         returns.append(total)
+        if terminated_out is not None:
+            terminated_out.append(bool(terminated))
     env.close()
     return float(np.mean(returns))
 
 
-def run_default(env_id: str, seed: int, steps: int, eval_episodes: int = 5, **kwargs: Any) -> dict[str, Any]:
-    """Train the default ``DPG("MlpPolicy", env_id, seed=seed, **kwargs)`` and evaluate it.
+def run_default(
+    env_id: str, seed: int, steps: int, eval_episodes: int = 5, policy: str = "MlpPolicy", **kwargs: Any
+) -> dict[str, Any]:
+    """Train the default ``DPG(policy, env_id, seed=seed, **kwargs)`` and evaluate it.
 
     :param env_id: gymnasium id (its package is imported from ``ENVS``)
     :param seed: run seed (evaluation episodes use seeds ``10_000 + seed + k``)
     :param steps: env steps
     :param eval_episodes: deterministic evaluation episodes after training (0: none)
-    :param kwargs: overrides of DPG's defaults (none for the check itself)
-    :return: the record: ``diverged``, ``n_updates``, ``final_return`` (None when diverged), ``w_norm``, ``wall_s``
+    :param policy: ``"MlpPolicy"`` (the check itself) or ``"LinearPolicy"`` (the documented settings)
+    :param kwargs: overrides of DPG's defaults (none for the check itself; the documented settings
+        otherwise); ``noise_std`` stands for ``action_noise=NormalActionNoise(0, noise_std)`` in the
+        scaled action space, as rl_zoo3's ``noise_std``
+    :return: the record: ``diverged``, ``n_updates``, ``final_return`` (None when diverged),
+        ``final_terminated`` (fraction of the evaluation episodes that ended by termination),
+        ``w_norm``, ``wall_s``
     """
     th.set_num_threads(1)
     module = ENVS.get(env_id)
     if module:
         importlib.import_module(module)
-    model = DPG("MlpPolicy", env_id, seed=seed, device="cpu", **kwargs)
+    overrides = {k: repr(v) for k, v in kwargs.items()}
+    if "noise_std" in kwargs:
+        from stable_baselines3.common.noise import NormalActionNoise
+
+        m = gym.make(env_id).action_space.shape[0]  # type: ignore[index]
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(m), float(kwargs.pop("noise_std")) * np.ones(m))
+    model = DPG(policy, env_id, seed=seed, device="cpu", **kwargs)
     start = time.perf_counter()
     error = None
     try:
@@ -76,13 +96,16 @@ def run_default(env_id: str, seed: int, steps: int, eval_episodes: int = 5, **kw
     except DivergenceError as exc:
         error = str(exc)
     wall = time.perf_counter() - start
-    final = None if error or eval_episodes == 0 else evaluate(model, env_id, eval_episodes, 10_000 + seed)
+    goal: list[bool] = []
+    final = None if error or eval_episodes == 0 else evaluate(model, env_id, eval_episodes, 10_000 + seed, goal)
     return {
         "algo": "dpg",
         "env": env_id,
         "seed": seed,
         "steps": steps,
-        "overrides": {k: repr(v) for k, v in kwargs.items()},
+        "policy": policy,
+        "overrides": overrides,
+        "final_terminated": float(np.mean(goal)) if goal else None,
         "diverged": error is not None,
         "error": error,
         "n_updates": model._n_updates,
@@ -95,20 +118,29 @@ def run_default(env_id: str, seed: int, steps: int, eval_episodes: int = 5, **kw
 
 def summarize(records: list[dict[str, Any]]) -> list[str]:
     """Markdown rows: per (algorithm, env, steps), runs, diverged runs and the final returns."""
-    groups: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
+    groups: dict[tuple[str, str, int, str], list[dict[str, Any]]] = {}
     for r in records:
-        groups.setdefault((r.get("algo", "dpg"), r["env"], r["steps"]), []).append(r)
+        settings = r.get("policy", "MlpPolicy") if r.get("overrides") else "defaults"
+        if r.get("overrides"):
+            settings += " " + ", ".join(f"{k}={v}" for k, v in sorted(r["overrides"].items()))
+        groups.setdefault((r.get("algo", "dpg"), r["env"], r["steps"], settings), []).append(r)
     lines = [
-        "| algorithm (defaults) | env | steps | seeds | diverged | final return per seed (5 deterministic episodes) | mean |",
-        "|---|---|---|---|---|---|---|",
+        "| algorithm | settings | env | steps | seeds | diverged | final return per seed (5 deterministic episodes) "
+        "| mean | evaluation episodes ending at a goal |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for (algo, env_id, steps), rs in sorted(groups.items()):
+    for (algo, env_id, steps, settings), rs in sorted(groups.items()):
         rs = sorted(rs, key=lambda r: r["seed"])
         finals = [r["final_return"] for r in rs if r["final_return"] is not None]
         per_seed = ", ".join("diverged" if r["diverged"] else f"{r['final_return']:.1f}" for r in rs)
         mean = f"{np.mean(finals):.1f}" if finals else "-"
         seeds = [r["seed"] for r in rs]
-        lines.append(f"| {algo} | {env_id} | {steps} | {seeds} | {sum(r['diverged'] for r in rs)} | {per_seed} | {mean} |")
+        goals = [r["final_terminated"] for r in rs if r.get("final_terminated") is not None]
+        goal = f"{np.mean(goals):.0%} ({sum(g > 0 for g in goals)} of {len(rs)} seeds)" if goals else "-"
+        lines.append(
+            f"| {algo} | {settings} | {env_id} | {steps} | {seeds} | {sum(r['diverged'] for r in rs)} | {per_seed} "
+            f"| {mean} | {goal} |"
+        )
     return lines
 
 
@@ -147,6 +179,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--eval-episodes", type=int, default=5)
     parser.add_argument("--out", default="benchmarks/results/dpg_defaults.jsonl")
     parser.add_argument("--algo", choices=["dpg", "td3"], default="dpg", help="td3: SB3's TD3 at equal steps")
+    parser.add_argument("--policy", default="MlpPolicy", help="DPG policy (the check itself: MlpPolicy)")
+    parser.add_argument(
+        "--kwargs",
+        default="{}",
+        help="JSON of DPG keyword arguments replacing defaults, e.g. the documented puddle-world settings; "
+        '"noise_std" sets Gaussian behaviour noise (scaled actions)',
+    )
     parser.add_argument("--report", action="store_true", help="print the table of --out and run nothing")
     args = parser.parse_args(argv)
     if args.report:
@@ -164,8 +203,11 @@ def main(argv: list[str] | None = None) -> None:
         return
     for env_id in args.envs:
         for seed in args.seeds:
-            run = run_td3 if args.algo == "td3" else run_default
-            record = {**run(env_id, seed, args.steps, args.eval_episodes), "machine": machine_info()}
+            if args.algo == "td3":
+                result = run_td3(env_id, seed, args.steps, args.eval_episodes)
+            else:
+                result = run_default(env_id, seed, args.steps, args.eval_episodes, args.policy, **json.loads(args.kwargs))
+            record = {**result, "machine": machine_info()}
             append_record(Path(args.out), record)
             print(
                 {k: record.get(k) for k in ("algo", "env", "seed", "diverged", "n_updates", "final_return", "wall_s")},
