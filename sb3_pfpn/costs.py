@@ -23,7 +23,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 
-__all__ = ["CostConfig", "SyntheticEnv", "run_config", "scaling_table"]
+__all__ = ["CostConfig", "SyntheticEnv", "run_config", "sac_actor_call_times", "scaling_table"]
 
 
 class SyntheticEnv(gym.Env):
@@ -175,3 +175,59 @@ def scaling_table(
                 }
             )
     return runs, rows
+
+
+def sac_actor_call_times(
+    batch: int = 256, obs_dim: int = 26, action_dim: int = 6, n_particles: int = 10, rounds: int = 100
+) -> dict[str, dict[str, float]]:
+    """SAC's actor calls alone, Gaussian vs PFPN side by side: minimum µs per call over ``rounds``.
+
+    One process, the caller's torch threads; every round times 5 calls of each (call, policy),
+    alternated. Calls: ``grad`` (``action_log_prob`` forward and backward, SAC's actor loss),
+    ``nograd`` (the critic target's draw), ``adam`` (one actor optimizer step).
+
+    :param batch: observations per call (SAC's ``batch_size``)
+    :param obs_dim: observation size (HalfCheetah: 26)
+    :param action_dim: action size ``m`` (HalfCheetah: 6)
+    :param n_particles: PFPN particles per dimension ``n``
+    :param rounds: rounds of the minimum
+    :return: ``{call: {"gaussian": µs, "pfpn<n>": µs}}``
+    """
+    from collections.abc import Callable
+
+    from stable_baselines3.sac.policies import SACPolicy
+
+    from sb3_pfpn.sac.policies import PFPNSACPolicy
+
+    th.manual_seed(0)
+    obs_space = spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32)
+    act_space = spaces.Box(-1, 1, (action_dim,), np.float32)
+    policies = {
+        "gaussian": SACPolicy(obs_space, act_space, lambda _: 3e-4, net_arch=[256, 256]),
+        f"pfpn{n_particles}": PFPNSACPolicy(
+            obs_space, act_space, lambda _: 3e-4, net_arch=[256, 256], n_particles=n_particles
+        ),
+    }
+    obs = th.randn(batch, obs_dim)
+
+    def grad(p: SACPolicy) -> None:
+        actions, log_prob = p.actor.action_log_prob(obs)
+        (actions.sum() + log_prob.sum()).backward()
+
+    def nograd(p: SACPolicy) -> None:
+        with th.no_grad():
+            p.actor.action_log_prob(obs)
+
+    def adam(p: SACPolicy) -> None:
+        p.actor.optimizer.step()
+
+    calls: dict[str, Callable[[SACPolicy], None]] = {"grad": grad, "nograd": nograd, "adam": adam}
+    best = {c: dict.fromkeys(policies, float("inf")) for c in calls}
+    for _ in range(rounds):
+        for c, fn in calls.items():
+            for k, p in policies.items():
+                start = time.perf_counter()
+                for _ in range(5):
+                    fn(p)
+                best[c][k] = min(best[c][k], (time.perf_counter() - start) / 5 * 1e6)
+    return best

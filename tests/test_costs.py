@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from gymnasium.utils.env_checker import check_env
 
-from sb3_pfpn.costs import CostConfig, SyntheticEnv, run_config
+from sb3_pfpn.costs import CostConfig, SyntheticEnv, run_config, sac_actor_call_times
 
 
 def test_synthetic_env_is_valid() -> None:
@@ -37,3 +37,10 @@ def test_bad_configs_are_refused() -> None:
     ):
         with pytest.raises(ValueError, match="must be"):
             CostConfig(**kwargs)  # type: ignore[arg-type]
+
+
+def test_sac_actor_call_times_reports_every_call_of_both_policies() -> None:
+    best = sac_actor_call_times(batch=8, obs_dim=3, action_dim=2, n_particles=4, rounds=2)
+    assert set(best) == {"grad", "nograd", "adam"}
+    for row in best.values():
+        assert set(row) == {"gaussian", "pfpn4"} and all(0 < v < 1e6 for v in row.values())
