@@ -16,9 +16,9 @@
 #   scripts/dpg_standard_tasks.py selected per task (benchmarks/results/dpg_paper_tasks.md,
 #   2026-12-15: 30k steps, selected on 2 seeds, reported on 10). They are the best of a small grid,
 #   not settings that solve the tasks: at 30k steps COPDAC-Q reached the mountain-car goal in 1 of
-#   10 report seeds and the puddle-world goal in 1 of 10, and did not learn pendulum. The sweep cut
-#   episodes at 5000 steps; these entries keep gymnasium's limits (999 and 200 steps; the puddle
-#   world's registration has 5000).
+#   10 report seeds and did not learn pendulum. The sweep cut episodes at 5000 steps; these
+#   entries keep gymnasium's limits (999 and 200 steps; the puddle world's registration has 5000).
+#   The puddle-world entry is the bounded actor (below).
 # - sb3_pfpn/ContinuousBandit-v0 (m = 10), ContinuousBandit25-v0, ContinuousBandit50-v0: the
 #   paper's section 5.1 COPDAC-B as in sb3_pfpn/dpg/bandit_experiment.py (make_copdac_b): linear
 #   actor without bias (mu = theta), least-squares critic refitted on each batch of 2m steps
@@ -55,11 +55,22 @@ Pendulum-v1:
   alpha_w: 0.1
   alpha_v: 0.1
 
+# The puddle world: the same features with the actor bounded to the action box
+# (`bounded_actor=True`, a deviation from the paper's unbounded linear actor, which diverged in
+# every config of a 100k-step sweep). Step sizes selected by scripts/dpg_standard_tasks.py
+# (`copdac_q_bounded`, benchmarks/results/dpg_5_2_puddle.md, 2026-12-15: 100k steps, selected on
+# 2 seeds, reported on 30); checked with the DPG class itself at these settings by
+# `python -m sb3_pfpn.dpg.defaults_check` (benchmarks/results/dpg_defaults.md, "settings" column).
 sb3_pfpn/PuddleWorld-v0:
   <<: *tile-coded
-  alpha_w: 0.01
-  alpha_v: 0.01
+  n_timesteps: !!float 5e4
+  alpha_theta: 0.01
+  alpha_w: 1.0
+  alpha_v: 1.0
   gamma: 0.999
+  policy_kwargs: "dict(features_extractor_class='TileCoding',
+                       features_extractor_kwargs=dict(n_tilings=8, n_tiles=6),
+                       bounded_actor=True)"
 
 # --- the paper's section 5.1: COPDAC-B on the quadratic bandit ------------------------------
 sb3_pfpn/ContinuousBandit-v0: &bandit
