@@ -74,7 +74,7 @@ def report(args: argparse.Namespace, runs: list[dict[str, Any]]) -> list[str]:
         lines.append(f"| {env_id} | zero action (reference) | - | {len(args.report_seeds)} | {zero:.1f} | - | - |")
     for row in rows:
         rs = row["runs"]
-        label = " ".join(f"{k}={v:g}" for k, v in row["config"].items())
+        label = " ".join(f"{k}={v}" if isinstance(v, bool) else f"{k}={v:g}" for k, v in row["config"].items())
         finals = [r["final_return"] for r in rs if not r["diverged"]]
         n_div = sum(r["diverged"] for r in rs)
         if len(finals) >= 2:
@@ -102,7 +102,7 @@ def report(args: argparse.Namespace, runs: list[dict[str, Any]]) -> list[str]:
                 for rs in by.values()
             ]
             for score, config in sorted(scored, key=lambda x: -x[0]):
-                label = " ".join(f"{k}={v:g}" for k, v in config.items())
+                label = " ".join(f"{k}={v}" if isinstance(v, bool) else f"{k}={v:g}" for k, v in config.items())
                 lines.append(f"| {env_id} | {method} | {label} | {score:.1f} |")
     for env_id in args.envs:
         fig, ax = plt.subplots(figsize=(5.5, 4), dpi=110)

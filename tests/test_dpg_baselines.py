@@ -30,20 +30,21 @@ def test_tile_indices_match_tile_coding() -> None:
         np.testing.assert_array_equal(dense[k], want)
 
 
-@pytest.mark.parametrize("bounded", [False, True])
-def test_copdac_q_twin_equals_the_package_update(bounded: bool) -> None:
+@pytest.mark.parametrize(("bounded", "bias"), [(False, True), (True, True), (True, False)])
+def test_copdac_q_twin_equals_the_package_update(bounded: bool, bias: bool) -> None:
     """Transition by transition, the numpy COPDAC-Q and ``DPG("LinearPolicy")`` on TileCoding keep equal
-    weights, with the paper's unbounded linear actor and with ``bounded_actor=True``."""
+    weights, with the paper's unbounded linear actor, with ``bounded_actor=True`` and without the actor's bias."""
     env_id, gamma, alphas = "sb3_pfpn/PuddleWorld-v0", 0.999, dict(alpha_theta=0.1, alpha_w=0.5, alpha_v=0.5)
     env = gym.make(env_id)
     tiles = dict(features_extractor_class=TileCoding, features_extractor_kwargs=dict(n_tilings=8, n_tiles=6))
-    model = DPG("LinearPolicy", env_id, gamma=gamma, seed=0, **alphas, policy_kwargs=dict(bounded_actor=bounded, **tiles))
+    kwargs = dict(bounded_actor=bounded, actor_bias=bias, **tiles)
+    model = DPG("LinearPolicy", env_id, gamma=gamma, seed=0, **alphas, policy_kwargs=kwargs)
     assert model.policy.actor.is_bounded_linear is bounded
     with th.no_grad():
         for p in model.policy.parameters():
             p.zero_()
     low, high = env.action_space.low, env.action_space.high
-    twin = COPDACQ(TileIndices(env.observation_space, 8, 6), low, high, gamma, 0, bounded=bounded, **alphas)
+    twin = COPDACQ(TileIndices(env.observation_space, 8, 6), low, high, gamma, 0, bounded=bounded, actor_bias=bias, **alphas)
     rng = np.random.default_rng(1)
     step = {k: float(fn(1.0)) for k, fn in model._alpha_fns.items()}
     for k in range(30):
@@ -59,7 +60,10 @@ def test_copdac_q_twin_equals_the_package_update(bounded: bool) -> None:
         twin.update(s, a, r, s2, done)
     actor, value = model.policy.actor.head[0], model.policy.value_net.head[0]
     np.testing.assert_allclose(actor.weight.detach().numpy(), twin.theta, rtol=1e-4, atol=1e-6)
-    np.testing.assert_allclose(actor.bias.detach().numpy(), twin.b, rtol=1e-4, atol=1e-6)
+    if bias:
+        np.testing.assert_allclose(actor.bias.detach().numpy(), twin.b, rtol=1e-4, atol=1e-6)
+    else:
+        assert actor.bias is None and model.policy.w.numel() == twin.theta.size and not twin.b.any()
     w = model.policy.w.numpy()
     np.testing.assert_allclose(w[: twin.theta.size].reshape(twin.theta.shape), twin.w_theta, rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(value.weight.detach().numpy()[0], twin.v, rtol=1e-4, atol=1e-5)

@@ -132,6 +132,8 @@ class COPDACQ(LinearLearner):
     :param alpha_v: step size of the baseline
     :param sigma_beta: behaviour std as a fraction of the half-range
     :param bounded: squash the actor's output into the action box (see above)
+    :param actor_bias: give the actor (and so ``w``) a bias ``b`` (the twin of ``actor_bias`` of
+        ``LinearPolicy``); ``False`` keeps ``b`` and ``w_b`` at 0
     """
 
     name = "copdac_q"
@@ -148,10 +150,11 @@ class COPDACQ(LinearLearner):
         alpha_v: float = 1e-2,
         sigma_beta: float = 0.5,
         bounded: bool = False,
+        actor_bias: bool = True,
     ) -> None:
         super().__init__(features, low, high, gamma, seed)
         self.alpha_theta, self.alpha_w, self.alpha_v, self.sigma_beta = alpha_theta, alpha_w, alpha_v, sigma_beta
-        self.bounded = bounded
+        self.bounded, self.actor_bias = bounded, actor_bias
         self.theta, self.b = np.zeros((self.m, self.d)), np.zeros(self.m)
         self.w_theta, self.w_b = np.zeros((self.m, self.d)), np.zeros(self.m)
 
@@ -177,9 +180,10 @@ class COPDACQ(LinearLearner):
         v_next = 0.0 if terminal else self.value(idx2)
         delta = reward + self.gamma * v_next - self.value(idx) - float(diff @ jw)  # (16)
         self.theta[:, idx] += self.alpha_theta * self.c * (g * jw)[:, None]  # (20) theta += alpha J J^T w
-        self.b += self.alpha_theta * g * jw
         self.w_theta[:, idx] += self.alpha_w * delta * self.c * (g * diff)[:, None]  # (21) w += alpha delta phi(s, a)
-        self.w_b += self.alpha_w * delta * g * diff
+        if self.actor_bias:
+            self.b += self.alpha_theta * g * jw
+            self.w_b += self.alpha_w * delta * g * diff
         self.v[idx] += self.alpha_v * delta * self.c  # (22)
         self.v_b += self.alpha_v * delta
         return delta
