@@ -16,9 +16,9 @@
 #   scripts/dpg_standard_tasks.py selected per task (benchmarks/results/dpg_paper_tasks.md,
 #   2026-12-15: 30k steps, selected on 2 seeds, reported on 10). They are the best of a small grid,
 #   not settings that solve the tasks: at 30k steps COPDAC-Q reached the mountain-car goal in 1 of
-#   10 report seeds and did not learn pendulum. The sweep cut episodes at 5000 steps; these
-#   entries keep gymnasium's limits (999 and 200 steps; the puddle world's registration has 5000).
-#   The puddle-world entry is the bounded actor (below).
+#   10 report seeds. The sweep cut episodes at 5000 steps; these entries keep gymnasium's limits
+#   (999 and 200 steps; the puddle world's registration has 5000). The pendulum and puddle-world
+#   entries are the settings that learn (below), not that sweep's.
 # - sb3_pfpn/ContinuousBandit-v0 (m = 10), ContinuousBandit25-v0, ContinuousBandit50-v0: the
 #   paper's section 5.1 COPDAC-B as in sb3_pfpn/dpg/bandit_experiment.py (make_copdac_b): linear
 #   actor without bias (mu = theta), least-squares critic refitted on each batch of 2m steps
@@ -50,10 +50,21 @@ MountainCarContinuous-v0: &tile-coded
   policy_kwargs: "dict(features_extractor_class='TileCoding',
                        features_extractor_kwargs=dict(n_tilings=8, n_tiles=6))"
 
+# Pendulum-v1: the same features with the actor bounded to the action box and without a bias
+# (`bounded_actor=True, actor_bias=False`; the paper's linear actor theta^T phi(s) has no bias, the
+# bounded output is a deviation). Step sizes selected by scripts/dpg_standard_tasks.py
+# (benchmarks/results/dpg_pendulum200.md, 2026-12-15: 100k steps, gymnasium's 200-step episodes,
+# selected on 2 seeds, reported on 10: -151 against zero torque's -1072); checked with the DPG
+# class by `python -m sb3_pfpn.dpg.defaults_check` (benchmarks/results/dpg_defaults.md).
 Pendulum-v1:
   <<: *tile-coded
-  alpha_w: 0.1
-  alpha_v: 0.1
+  n_timesteps: !!float 1e5
+  alpha_theta: 0.01
+  alpha_w: 1.0
+  alpha_v: 1.0
+  policy_kwargs: "dict(features_extractor_class='TileCoding',
+                       features_extractor_kwargs=dict(n_tilings=8, n_tiles=6),
+                       bounded_actor=True, actor_bias=False)"
 
 # The puddle world: the same features with the actor bounded to the action box
 # (`bounded_actor=True`, a deviation from the paper's unbounded linear actor, which diverged in
