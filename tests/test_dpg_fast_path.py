@@ -128,3 +128,15 @@ def test_defaults_check_runs_documented_settings_and_counts_goals() -> None:
     assert record["final_terminated"] in (0.0, 1.0) and not record["diverged"]
     row = summarize([record])[-1]
     assert row.startswith("| dpg | LinearPolicy gamma=0.999, noise_std=0.5, policy_kwargs=") and row.endswith("seeds) |")
+
+
+def test_linear_policy_starts_at_zero_and_mlp_policy_does_not() -> None:
+    """LinearPolicy's weights start at 0 (zero_init, the numpy twin's start); zero_init=False and MlpPolicy keep
+    torch's init."""
+    env_id, tiles = "sb3_pfpn/PuddleWorld-v0", dict(features_extractor_class=TileCoding)
+    linear = DPG("LinearPolicy", env_id, policy_kwargs=dict(bounded_actor=True, **tiles), seed=0).policy
+    assert all(not p.any() for p in linear.parameters())
+    random_init = DPG("LinearPolicy", env_id, policy_kwargs=dict(zero_init=False, **tiles), seed=0).policy
+    assert any(p.abs().sum() > 0 for p in random_init.actor.parameters())
+    assert any(p.abs().sum() > 0 for p in DPG("MlpPolicy", env_id, seed=0).policy.actor.parameters())
+    assert linear._get_constructor_parameters()["zero_init"] is True

@@ -105,6 +105,8 @@ class DPGPolicy(BasePolicy):
     :param actor_bias: give the actor's output layer a bias
     :param bounded_actor: end the actor with :class:`BoxSquash`, so ``mu(s)`` stays inside the action
         Box (the paper's octopus actor has sigmoid outputs; its linear actors are unbounded)
+    :param zero_init: start the actor's and the baseline's weights at 0 (linear methods' usual
+        ``theta_0 = 0``; ``LinearPolicy``'s default) instead of PyTorch's default initialisation
     :param features_extractor_class: features extractor (the actor and the baseline each get one): a
         class, or its name (``"TileCoding"``, ``"RBFFeatures"``, ``"FlattenExtractor"``, or a dotted
         path) as zoo YAML must give it; see ``sb3_pfpn.common.features.resolve_features_extractor``
@@ -127,6 +129,7 @@ class DPGPolicy(BasePolicy):
         activation_fn: type[nn.Module] = nn.Tanh,
         actor_bias: bool = True,
         bounded_actor: bool = False,
+        zero_init: bool = False,
         features_extractor_class: type[BaseFeaturesExtractor] | str = FlattenExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
         normalize_images: bool = True,
@@ -146,6 +149,7 @@ class DPGPolicy(BasePolicy):
         self.net_arch = [64, 64] if net_arch is None else list(net_arch)
         self.value_net_arch = [64, 64] if value_net_arch is None else list(value_net_arch)
         self.activation_fn, self.actor_bias, self.bounded_actor = activation_fn, actor_bias, bounded_actor
+        self.zero_init = zero_init
         m = get_action_dim(action_space)
         actor_fe = self.make_features_extractor()
         layers = create_mlp(actor_fe.features_dim, m, self.net_arch, activation_fn)
@@ -168,6 +172,10 @@ class DPGPolicy(BasePolicy):
             normalize_images,
         )
         self.features_extractor = actor_fe  # SB3's BaseModel attribute
+        if zero_init:
+            with th.no_grad():
+                for p in [*self.actor.head.parameters(), *self.value_net.head.parameters()]:
+                    p.zero_()
         n = sum(p.numel() for p in self.actor.parameters())
         self.register_buffer("w", th.zeros(n))
         self.register_buffer("u", th.zeros(n))
@@ -185,6 +193,7 @@ class DPGPolicy(BasePolicy):
             activation_fn=self.activation_fn,
             actor_bias=self.actor_bias,
             bounded_actor=self.bounded_actor,
+            zero_init=self.zero_init,
             features_extractor_class=self.features_extractor_class,
             features_extractor_kwargs=self.features_extractor_kwargs,
         )
@@ -252,13 +261,17 @@ class LinearPolicy(DPGPolicy):
     """Linear actor ``theta^T phi(s)`` and linear baseline on fixed features, as in the paper.
 
     ``bounded_actor=True`` (default False, the paper's) squashes the actor's output into the
-    action Box with :class:`BoxSquash`; the Jacobian keeps its closed form.
+    action Box with :class:`BoxSquash`; the Jacobian keeps its closed form. The weights start at 0
+    (``zero_init`` defaults to True here, the twin of ``sb3_pfpn.dpg.baselines``' learners): with
+    PyTorch's default initialisation the bounded puddle-world actor's random initial drift decided
+    the outcome (0 of 5 seeds reached the goal at 50k steps; from 0, seed 1 reached it by 10k).
 
     :param args: as :class:`DPGPolicy`
     :param kwargs: as :class:`DPGPolicy`; ``net_arch`` and ``value_net_arch`` are ``[]``
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("zero_init", True)
         for key in ("net_arch", "value_net_arch"):
             if kwargs.get(key):
                 raise ValueError(f"LinearPolicy is linear in the features: {key} must be [] (use MlpPolicy for hidden layers)")
