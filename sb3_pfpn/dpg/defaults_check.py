@@ -126,7 +126,7 @@ def summarize(records: list[dict[str, Any]]) -> list[str]:
         groups.setdefault((r.get("algo", "dpg"), r["env"], r["steps"], settings), []).append(r)
     lines = [
         "| algorithm | settings | env | steps | seeds | diverged | final return per seed (5 deterministic episodes) "
-        "| mean | evaluation episodes ending at a goal |",
+        "| mean | evaluation episodes ended by termination (puddle world, mountain car: the goal; elsewhere a fall) |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for (algo, env_id, steps, settings), rs in sorted(groups.items()):
