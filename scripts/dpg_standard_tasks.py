@@ -10,7 +10,7 @@ report seeds with a 95% confidence band, like the paper's Figure 2) are rebuilt 
 Example (the committed, reduced run)::
 
     python scripts/dpg_standard_tasks.py --steps 30000 --eval-every 5000 --eval-episodes 1 \\
-        --select-seeds 100 101 --report-seeds 0 1 2 3 4 5 6 7 8 9
+        --select-seeds 100 101 --report-seeds 0 1 2 3 4 5 6 7 8 9 --methods copdac_q sac offpac
 """
 
 from __future__ import annotations
@@ -52,7 +52,10 @@ def report(args: argparse.Namespace, runs: list[dict[str, Any]]) -> list[str]:
     info = machine_info()
     rows = summary_rows(runs, args.envs, args.methods, args.select_seeds, args.report_seeds)
     lines = [
-        "# DPG paper 5.2 by its protocol: COPDAC-Q vs SAC vs OffPAC (incremental, linear, tile coding)",
+        "# DPG paper 5.2 by its protocol: COPDAC-Q vs SAC vs OffPAC (incremental, linear, tile coding)"
+        if args.max_episode_steps == 5000
+        else f"# DPG's linear learners on the 5.2 machinery with {args.max_episode_steps}-step episodes "
+        "(not the paper's protocol: it cuts episodes at 5000 steps)",
         "",
         "`copdac_q` is the paper's unbounded linear actor; `copdac_q_bounded` (a deviation) squashes it into the "
         'action box, the twin of `DPG("LinearPolicy", policy_kwargs=dict(bounded_actor=True))`.',

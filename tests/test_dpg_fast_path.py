@@ -140,3 +140,22 @@ def test_linear_policy_starts_at_zero_and_mlp_policy_does_not() -> None:
     assert any(p.abs().sum() > 0 for p in random_init.actor.parameters())
     assert any(p.abs().sum() > 0 for p in DPG("MlpPolicy", env_id, seed=0).policy.actor.parameters())
     assert linear._get_constructor_parameters()["zero_init"] is True
+
+
+def test_zero_init_refuses_hidden_layers() -> None:
+    """All-zero hidden layers stay symmetric and never learn: a clear error, not a silent dead network."""
+    with pytest.raises(ValueError, match=r"zero_init=True .* linear networks only"):
+        DPG("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(zero_init=True))
+
+
+def test_defaults_check_labels_and_refuses_bad_kwargs(capsys: pytest.CaptureFixture[str]) -> None:
+    """A LinearPolicy run without overrides is not labelled "defaults"; --kwargs that is not a JSON object is refused."""
+    from sb3_pfpn.dpg.defaults_check import main, summarize
+
+    record = {"algo": "dpg", "env": "Pendulum-v1", "steps": 10, "seed": 0, "policy": "LinearPolicy", "overrides": {},
+              "diverged": False, "final_return": -1.0}  # fmt: skip
+    assert summarize([record])[-1].startswith("| dpg | LinearPolicy | Pendulum-v1 |")
+    for bad in ("{gamma: 1}", "[1, 2]"):
+        with pytest.raises(SystemExit):
+            main(["--kwargs", bad, "--envs", "Pendulum-v1", "--seeds", "0", "--steps", "1"])
+        assert "--kwargs must be a JSON object" in capsys.readouterr().err

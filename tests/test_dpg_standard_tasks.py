@@ -52,8 +52,9 @@ def test_both_phases_write_records_and_a_rerun_runs_nothing(tmp_path: Path, caps
     assert all(len(r["curve"]) == 3 for r in records)  # tests at 0, 200, 400
     table = (tmp_path / "dpg_paper_tasks.md").read_text(encoding="utf-8")
     assert "| sb3_pfpn/PuddleWorld-v0 | copdac_q |" in table and "reported on seeds [0, 1]" in table
+    assert table.startswith("# DPG's linear learners on the 5.2 machinery with 200-step episodes (not the paper's protocol")
     assert (tmp_path / "dpg_paper_tasks_sb3_pfpn_PuddleWorld-v0.png").stat().st_size > 0
     capsys.readouterr()
     tasks.main(argv)
     assert len(load_records(tmp_path / "dpg_paper_tasks.jsonl")) == 7
-    assert "seed" not in capsys.readouterr().out.split("# DPG paper")[0]  # nothing ran
+    assert "seed" not in capsys.readouterr().out.split("# DPG")[0]  # nothing ran

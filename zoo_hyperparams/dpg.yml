@@ -27,9 +27,9 @@
 #   the configs selected by scripts/bandit_reproduction.py (benchmarks/results/bandit.md, 5 runs,
 #   2026-12-15): sigma_beta^2 = 1e-6 (noise_std = sigma_beta / bound = 0.001 / 10) for every m
 #   (the smallest variance of the grid).
-#   Two differences from that script: YAML cannot set theta_0 = 0 (the actor starts at PyTorch's
-#   default init, so the initial cost differs), and the problem seed is the env's default 0
-#   whatever the run seed (pass `--env-kwargs problem_seed:1` to change it).
+#   One difference from that script: the problem seed is the env's default 0 whatever the run
+#   seed (pass `--env-kwargs problem_seed:1` to change it). `LinearPolicy` starts at theta_0 = 0
+#   (its `zero_init` default since sb3-pfpn 0.2), as the script does.
 # - The MlpPolicy entries for Bullet tasks that were here (never run) are removed; the default
 #   `DPG("MlpPolicy", env)` is checked by `python -m sb3_pfpn.dpg.defaults_check`
 #   (benchmarks/results/dpg_defaults.md): it does not diverge, it does not learn these tasks either.

@@ -120,9 +120,10 @@ def summarize(records: list[dict[str, Any]]) -> list[str]:
     """Markdown rows: per (algorithm, env, steps), runs, diverged runs and the final returns."""
     groups: dict[tuple[str, str, int, str], list[dict[str, Any]]] = {}
     for r in records:
-        settings = r.get("policy", "MlpPolicy") if r.get("overrides") else "defaults"
-        if r.get("overrides"):
-            settings += " " + ", ".join(f"{k}={v}" for k, v in sorted(r["overrides"].items()))
+        policy, overrides = r.get("policy", "MlpPolicy"), r.get("overrides") or {}
+        settings = "defaults" if policy == "MlpPolicy" and not overrides else policy
+        if overrides:
+            settings += " " + ", ".join(f"{k}={v}" for k, v in sorted(overrides.items()))
         groups.setdefault((r.get("algo", "dpg"), r["env"], r["steps"], settings), []).append(r)
     lines = [
         "| algorithm | settings | env | steps | seeds | diverged | final return per seed (5 deterministic episodes) "
@@ -188,6 +189,12 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--report", action="store_true", help="print the table of --out and run nothing")
     args = parser.parse_args(argv)
+    try:
+        dpg_kwargs = json.loads(args.kwargs)
+    except json.JSONDecodeError as exc:
+        parser.error(f"--kwargs must be a JSON object of DPG keyword arguments ({exc}), e.g. '{{\"gamma\": 0.999}}'")
+    if not isinstance(dpg_kwargs, dict):
+        parser.error(f"--kwargs must be a JSON object, got {args.kwargs!r}")
     if args.report:
         records = load_records(Path(args.out))
         dates = sorted(r["machine"]["date"][:10] for r in records if "machine" in r)
@@ -206,7 +213,7 @@ def main(argv: list[str] | None = None) -> None:
             if args.algo == "td3":
                 result = run_td3(env_id, seed, args.steps, args.eval_episodes)
             else:
-                result = run_default(env_id, seed, args.steps, args.eval_episodes, args.policy, **json.loads(args.kwargs))
+                result = run_default(env_id, seed, args.steps, args.eval_episodes, args.policy, **dpg_kwargs)
             record = {**result, "machine": machine_info()}
             append_record(Path(args.out), record)
             print(

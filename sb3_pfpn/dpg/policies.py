@@ -150,6 +150,12 @@ class DPGPolicy(BasePolicy):
         self.value_net_arch = [64, 64] if value_net_arch is None else list(value_net_arch)
         self.activation_fn, self.actor_bias, self.bounded_actor = activation_fn, actor_bias, bounded_actor
         self.zero_init = zero_init
+        if zero_init and (self.net_arch or self.value_net_arch):
+            raise ValueError(
+                "zero_init=True starts every weight at 0, which leaves hidden layers symmetric (they never learn): "
+                f"use it with linear networks only (net_arch=[] and value_net_arch=[], got {self.net_arch} and "
+                f"{self.value_net_arch}), e.g. LinearPolicy"
+            )
         m = get_action_dim(action_space)
         actor_fe = self.make_features_extractor()
         layers = create_mlp(actor_fe.features_dim, m, self.net_arch, activation_fn)
