@@ -26,7 +26,7 @@ from sb3_pfpn.td3.policies import PFPNTD3Policy
 from sb3_pfpn.zoo import add_dpg_to_zoo, add_pfpn_search, check_hyperparams, load_hyperparams, sample_dpg_params
 from sb3_pfpn.zoo.enjoy import enjoy
 from sb3_pfpn.zoo.optimize import ACTOR_STEP_SIZES, CRITIC_STEP_SIZES, PFPN_PARAMS, sample_pfpn_params
-from sb3_pfpn.zoo.train import parse_zoo_train_args, train
+from sb3_pfpn.zoo.train import parse_zoo_train_args, prepare_zoo_train, split_pfpn_params, train
 
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "CUDA_VISIBLE_DEVICES": "", "PYTHONWARNINGS": "ignore"}
 QUIET = ["--num-threads", "1", "--eval-freq", "-1", "--verbose", "0", "-f", "logs"]
@@ -247,6 +247,85 @@ def test_pfpn_sampler_wraps_the_zoos_and_gaussian_policies_keep_it(zoo_tables: N
     # a Gaussian policy gets the zoo's sampler back, unchanged
     assert not add_pfpn_search("sac", SACPolicy)
     assert hyperparams_opt.HYPERPARAMS_SAMPLER["sac"] is zoo_sac
+
+
+def test_pfpn_params_search_only_the_named_knobs_and_keep_the_yaml(tmp_path: Path, zoo_tables: None) -> None:
+    conf = write_yaml(
+        tmp_path / "sac.yml",
+        """
+        Pendulum-v1:
+          n_timesteps: 300
+          policy: 'PFPNMlpPolicy'
+          learning_rate: !!float 1e-3
+          learning_starts: 260
+          buffer_size: 1000
+          policy_kwargs: "dict(n_particles=5, learn_std=False)"
+        """,
+    )
+    argv = ["--algo", "sac", "--env", "Pendulum-v1", "--conf-file", conf, "-optimize", "--n-trials", "1"]
+    names, rest = split_pfpn_params([*argv[:6], "--pfpn-params", "temperature", "resample_threshold_scale", *argv[6:]])
+    assert names == ["temperature", "resample_threshold_scale"] and rest == argv  # the zoo never sees the flag
+    prepare_zoo_train(rest, names)
+    trial = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=3)).ask()
+    hyperparams = hyperparams_opt.HYPERPARAMS_SAMPLER["sac"](trial, 1, 1, dict(SAC_ARGS))
+    assert set(trial.params) == {"temperature", "resample_threshold_scale"}  # none of the zoo's SAC space
+    assert set(hyperparams) == {"policy_kwargs"}  # the zoo's objective keeps the YAML's learning_rate & co.
+    kwargs = hyperparams["policy_kwargs"]
+    assert kwargs["n_particles"] == 5 and kwargs["learn_std"] is False  # the YAML's, not searched
+    assert kwargs["resample_threshold"] == pytest.approx(trial.params["resample_threshold_scale"] / 5)
+    # --trial-id of such a study: only the knobs come back, over the YAML's policy_kwargs
+    restored = hyperparams_opt.HYPERPARAMS_CONVERTER["sac"](trial.params)
+    assert restored == {"policy_kwargs": kwargs}
+    model = SAC("PFPNMlpPolicy", "Pendulum-v1", buffer_size=10, **restored)
+    assert model.policy.actor.temperature == trial.params["temperature"]
+
+
+def test_pfpn_params_end_to_end_searches_two_knobs(tmp_path: Path) -> None:
+    conf = write_yaml(
+        tmp_path / "sac.yml",
+        """
+        Pendulum-v1:
+          n_timesteps: 300
+          policy: 'PFPNMlpPolicy'
+          learning_starts: 260
+          buffer_size: 1000
+          policy_kwargs: "dict(n_particles=5)"
+        """,
+    )
+    storage = tmp_path / "study.log"
+    run(
+        "sb3_pfpn.zoo.train",
+        *["--algo", "sac", "--env", "Pendulum-v1", "--conf-file", conf, "-optimize", "--n-trials", "2"],
+        *["--pfpn-params", "n_particles", "temperature", "--storage", str(storage), "--study-name", "knobs"],
+        *["--n-evaluations", "1", "--eval-episodes", "1", "--no-optim-plots", "--num-threads", "1", "-f", "logs"],
+        cwd=tmp_path,
+    )
+    study = optuna.load_study(
+        study_name="knobs", storage=optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(storage)))
+    )
+    trials = study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
+    assert len(trials) == 2
+    assert all(set(trial.params) == {"n_particles", "temperature"} for trial in trials)
+
+
+@pytest.mark.parametrize(
+    ("yaml_policy", "algo", "extra", "message"),
+    [
+        ("PFPNMlpPolicy", "sac", ["-optimize", "--pfpn-params", "n_particle"], r"\['n_particle'\] not searchable"),
+        ("PFPNMlpPolicy", "td3", ["-optimize", "--pfpn-params", "temperature"], r"\['temperature'\] not searchable"),
+        ("PFPNMlpPolicy", "sac", ["--pfpn-params", "temperature"], "add -optimize, or drop --pfpn-params"),
+        ("PFPNMlpPolicy", "sac", ["-optimize", "--pfpn-params"], "needs at least one knob name"),
+        ("PFPNMlpPolicy", "sac", ["-optimize", "--pfpn-params", "temperature", "temperature"], "needs distinct names"),
+        ("MlpPolicy", "sac", ["-optimize", "--pfpn-params", "n_particles"], "is not a PFPN policy"),
+    ],
+)
+def test_pfpn_params_refuses_bad_input(
+    yaml_policy: str, algo: str, extra: list[str], message: str, tmp_path: Path, zoo_tables: None
+) -> None:
+    conf = write_yaml(tmp_path / f"{algo}.yml", f"Pendulum-v1:\n  n_timesteps: 300\n  policy: '{yaml_policy}'\n")
+    with pytest.raises(SystemExit, match=message):
+        train(["--algo", algo, "--env", "Pendulum-v1", "--conf-file", conf, *extra])
+    assert not (tmp_path / "logs").exists()
 
 
 def test_deterministic_pfpn_actors_search_no_temperature(zoo_tables: None) -> None:

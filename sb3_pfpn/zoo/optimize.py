@@ -4,7 +4,10 @@ rl_zoo3 samples a trial with ``HYPERPARAMS_SAMPLER[algo](trial, n_actions, n_env
 and turns a stored trial's params back into hyperparameters with ``HYPERPARAMS_CONVERTER[algo]``
 (``--trial-id``). :func:`add_pfpn_search` wraps both entries of one algorithm, so the zoo's
 own search space is kept and the PFPN knobs are searched alongside it; the zoo's code is not
-touched. :func:`sample_dpg_params` is the search space of ``dpg``.
+touched. With ``pfpn_only`` (``sb3-pfpn-train --pfpn-params NAME ...``) only the named PFPN knobs
+are searched and every other hyperparameter stays as the YAML entry writes it, so a PFPN run
+can be tuned against a fixed, already tuned Gaussian entry. :func:`sample_dpg_params` is the
+search space of ``dpg``.
 
 Several processes, on one machine or many, share a study through the zoo's ``--storage``: a
 path ending in ``.log`` is an Optuna journal file (one file system), anything else an Optuna RDB
@@ -21,7 +24,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from sb3_pfpn.common.off_policy import PFPNOffPolicyMixin
-from sb3_pfpn.common.options import GAUSSIAN_ONLY_KWARGS
+from sb3_pfpn.common.options import GAUSSIAN_ONLY_KWARGS, ParticleOptions
 from sb3_pfpn.zoo.checks import is_pfpn_policy
 
 __all__ = [
@@ -35,10 +38,12 @@ __all__ = [
     "convert_dpg_params",
     "convert_pfpn_params",
     "open_storage",
+    "parse_pfpn_params",
     "pfpn_converter",
     "pfpn_sampler",
     "sample_dpg_params",
     "sample_pfpn_params",
+    "searchable_pfpn_params",
 ]
 
 if TYPE_CHECKING:  # optuna comes with rl_zoo3; importing this module does not need it
@@ -64,36 +69,79 @@ def _has_temperature(policy_class: type) -> bool:
     return issubclass(policy_class, PFPNOffPolicyMixin) and not policy_class.deterministic_actor
 
 
-def convert_pfpn_params(params: dict[str, Any]) -> dict[str, Any]:
+def searchable_pfpn_params(policy_class: type) -> tuple[str, ...]:
+    """The PFPN trial params that ``policy_class`` has (``temperature`` only for stochastic off-policy actors).
+
+    :param policy_class: a PFPN policy class
+    :return: a subset of :data:`PFPN_PARAMS`, in its order
+    """
+    return tuple(name for name in PFPN_PARAMS if name != "temperature" or _has_temperature(policy_class))
+
+
+def convert_pfpn_params(params: dict[str, Any], n_particles: int | None = None) -> dict[str, Any]:
     """PFPN trial params as ``policy_kwargs`` entries.
 
     :param params: trial params, a subset of :data:`PFPN_PARAMS`
+    :param n_particles: the particle count the threshold scale refers to when ``params`` has no
+        ``n_particles`` (the YAML's, else the package default 10)
     :return: ``n_particles``, ``resample_interval``, ``resample_threshold`` and ``temperature``
         as far as given
     """
     kwargs: dict[str, Any] = {k: params[k] for k in ("n_particles", "resample_interval", "temperature") if k in params}
     if "resample_threshold_scale" in params:
-        kwargs["resample_threshold"] = params["resample_threshold_scale"] / params["n_particles"]
+        count = params.get("n_particles", n_particles if n_particles is not None else ParticleOptions.n_particles)
+        kwargs["resample_threshold"] = params["resample_threshold_scale"] / count
     return kwargs
 
 
-def sample_pfpn_params(trial: optuna.Trial, policy_class: type) -> dict[str, Any]:
+def sample_pfpn_params(
+    trial: optuna.Trial,
+    policy_class: type,
+    names: tuple[str, ...] | None = None,
+    n_particles: int | None = None,
+) -> dict[str, Any]:
     """Sample the PFPN knobs of ``policy_class``.
 
     :param trial: the Optuna trial
     :param policy_class: a PFPN policy class (``temperature`` only for the SAC/TQC/CrossQ actors)
+    :param names: the knobs to search (default: all of :func:`searchable_pfpn_params`)
+    :param n_particles: the YAML's particle count, for the threshold when ``n_particles`` is not searched
     :return: the knobs as ``policy_kwargs`` entries
     """
-    params: dict[str, Any] = {
-        "n_particles": trial.suggest_categorical("n_particles", N_PARTICLES_GRID),
-        "resample_interval": trial.suggest_categorical("resample_interval", RESAMPLE_INTERVAL_GRID),
-        "resample_threshold_scale": trial.suggest_float("resample_threshold_scale", 0.01, 0.5, log=True),
+    names = searchable_pfpn_params(policy_class) if names is None else names
+    spaces: dict[str, Callable[[], Any]] = {
+        "n_particles": lambda: trial.suggest_categorical("n_particles", N_PARTICLES_GRID),
+        "resample_interval": lambda: trial.suggest_categorical("resample_interval", RESAMPLE_INTERVAL_GRID),
+        "resample_threshold_scale": lambda: trial.suggest_float("resample_threshold_scale", 0.01, 0.5, log=True),
+        "temperature": lambda: trial.suggest_float("temperature", 0.1, 2.0, log=True),
     }
-    if _has_temperature(policy_class):
-        params["temperature"] = trial.suggest_float("temperature", 0.1, 2.0, log=True)
-    kwargs = convert_pfpn_params(params)
-    trial.set_user_attr("resample_threshold", kwargs["resample_threshold"])
+    params = {name: spaces[name]() for name in PFPN_PARAMS if name in names}
+    kwargs = convert_pfpn_params(params, n_particles)
+    if "resample_threshold" in kwargs:
+        trial.set_user_attr("resample_threshold", kwargs["resample_threshold"])
     return kwargs
+
+
+def parse_pfpn_params(names: list[str], policy_class: type) -> tuple[str, ...]:
+    """Check the ``--pfpn-params`` names against the knobs ``policy_class`` has.
+
+    :param names: the names given
+    :param policy_class: the run's policy class
+    :return: the names, in :data:`PFPN_PARAMS` order
+    :raises ValueError: for a policy that is not a PFPN policy, an unknown or repeated name
+    """
+    if not is_pfpn_policy(policy_class):
+        raise ValueError(
+            f"--pfpn-params searches PFPN knobs, but the entry's policy {policy_class.__name__} is not a PFPN "
+            "policy; drop --pfpn-params (the zoo's own search space is used) or use a PFPN* policy"
+        )
+    allowed = searchable_pfpn_params(policy_class)
+    unknown = [name for name in names if name not in allowed]
+    if unknown:
+        raise ValueError(f"--pfpn-params: {unknown} not searchable for {policy_class.__name__}; choose from {list(allowed)}")
+    if len(set(names)) != len(names) or not names:
+        raise ValueError(f"--pfpn-params needs distinct names out of {list(allowed)}, got {names}")
+    return tuple(name for name in allowed if name in names)
 
 
 def _merge(hyperparams: dict[str, Any], pfpn_kwargs: dict[str, Any], base_policy_kwargs: dict[str, Any]) -> dict[str, Any]:
@@ -108,19 +156,27 @@ def _merge(hyperparams: dict[str, Any], pfpn_kwargs: dict[str, Any], base_policy
     return {**hyperparams, "policy_kwargs": policy_kwargs}
 
 
-def pfpn_sampler(zoo_sampler: Sampler, policy_class: type, base_policy_kwargs: dict[str, Any] | None = None) -> Sampler:
+def pfpn_sampler(
+    zoo_sampler: Sampler,
+    policy_class: type,
+    base_policy_kwargs: dict[str, Any] | None = None,
+    pfpn_only: tuple[str, ...] | None = None,
+) -> Sampler:
     """The zoo's sampler with the PFPN knobs added.
 
     :param zoo_sampler: an rl_zoo3 sampler, e.g. ``sample_ppo_params``
     :param policy_class: the PFPN policy class of the run
     :param base_policy_kwargs: the YAML's ``policy_kwargs`` (evaluated)
+    :param pfpn_only: search only these PFPN knobs (the zoo's sampler is not called: every other
+        hyperparameter stays the YAML's); None searches the zoo's space and every PFPN knob
     :return: a sampler with the zoo's signature
     """
     base = dict(base_policy_kwargs or {})
+    n_particles = base.get("n_particles")
 
     def sampler(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
-        hyperparams = zoo_sampler(trial, n_actions, n_envs, additional_args)
-        return _merge(hyperparams, sample_pfpn_params(trial, policy_class), base)
+        hyperparams = {} if pfpn_only else zoo_sampler(trial, n_actions, n_envs, additional_args)
+        return _merge(hyperparams, sample_pfpn_params(trial, policy_class, pfpn_only, n_particles), base)
 
     sampler.zoo_function = zoo_sampler  # type: ignore[attr-defined]
     return sampler
@@ -142,13 +198,19 @@ def pfpn_converter(
     def converter(params: dict[str, Any]) -> dict[str, Any]:
         rest = {k: v for k, v in params.items() if k not in PFPN_PARAMS}
         pfpn = {k: v for k, v in params.items() if k in PFPN_PARAMS}
-        return _merge(zoo_converter(rest), convert_pfpn_params(pfpn), base)
+        # a --pfpn-params study stored PFPN knobs only: the YAML's hyperparameters stay
+        return _merge(zoo_converter(rest) if rest else {}, convert_pfpn_params(pfpn, base.get("n_particles")), base)
 
     converter.zoo_function = zoo_converter  # type: ignore[attr-defined]
     return converter
 
 
-def add_pfpn_search(algo: str, policy_class: type, base_policy_kwargs: dict[str, Any] | None = None) -> bool:
+def add_pfpn_search(
+    algo: str,
+    policy_class: type,
+    base_policy_kwargs: dict[str, Any] | None = None,
+    pfpn_only: tuple[str, ...] | None = None,
+) -> bool:
     """Make ``-optimize`` (and ``--trial-id``) of ``algo`` search the PFPN knobs of ``policy_class``.
 
     Wraps ``rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER[algo]`` and ``HYPERPARAMS_CONVERTER[algo]``
@@ -157,6 +219,8 @@ def add_pfpn_search(algo: str, policy_class: type, base_policy_kwargs: dict[str,
     :param algo: the zoo algorithm name
     :param policy_class: the run's policy class
     :param base_policy_kwargs: the YAML's ``policy_kwargs`` (evaluated), kept under the sampled ones
+    :param pfpn_only: search only these PFPN knobs and keep the YAML's other hyperparameters
+        (checked with :func:`parse_pfpn_params`); None: the zoo's space and every PFPN knob
     :return: whether the entries now search the PFPN knobs
     """
     from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
@@ -169,7 +233,7 @@ def add_pfpn_search(algo: str, policy_class: type, base_policy_kwargs: dict[str,
         HYPERPARAMS_SAMPLER[algo], HYPERPARAMS_CONVERTER[algo] = zoo_sampler, zoo_converter
         return False
     # the wrappers take the zoo's arguments; its tables are typed with the parameter names of its functions
-    HYPERPARAMS_SAMPLER[algo] = pfpn_sampler(zoo_sampler, policy_class, base_policy_kwargs)  # type: ignore[assignment]
+    HYPERPARAMS_SAMPLER[algo] = pfpn_sampler(zoo_sampler, policy_class, base_policy_kwargs, pfpn_only)  # type: ignore[assignment]
     HYPERPARAMS_CONVERTER[algo] = pfpn_converter(zoo_converter, policy_class, base_policy_kwargs)  # type: ignore[assignment]
     return True
 

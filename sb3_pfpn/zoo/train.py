@@ -7,6 +7,11 @@ It takes exactly ``python -m rl_zoo3.train``'s arguments. Before handing over to
 a clear message (:func:`~sb3_pfpn.zoo.checks.check_hyperparams`), and makes ``-optimize``
 search the PFPN knobs when the entry's policy is a PFPN policy.
 
+One argument is its own: ``--pfpn-params NAME [NAME ...]`` (with ``-optimize``) searches only
+the named PFPN knobs (``n_particles``, ``resample_interval``, ``resample_threshold_scale``,
+``temperature``) and keeps every other hyperparameter as the YAML entry writes it; it is taken
+out of the arguments before the zoo parses them.
+
 ``--conf-file ppo.yml`` (a bare file name, or ``zoo_hyperparams/ppo.yml`` outside a source
 checkout) reads the YAML shipped inside the package; with no ``--conf-file`` the package's
 ``<algo>.yml`` is used when it has an entry for the env (else the zoo's own file, as usual).
@@ -23,7 +28,14 @@ from typing import Any
 
 from sb3_pfpn.zoo import add_dpg_to_zoo, require_zoo_extra
 
-__all__ = ["import_gym_packages", "parse_zoo_train_args", "prepare_zoo_train", "train", "with_conf_file"]
+__all__ = [
+    "import_gym_packages",
+    "parse_zoo_train_args",
+    "prepare_zoo_train",
+    "split_pfpn_params",
+    "train",
+    "with_conf_file",
+]
 
 _CONF_FLAGS = ("-conf", "--conf-file")
 
@@ -44,6 +56,21 @@ def parse_zoo_train_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("-params", "--hyperparams", type=str, nargs="+", action=StoreDict)
     parser.add_argument("-optimize", "--optimize-hyperparameters", action="store_true", default=False)
     return parser.parse_known_args(argv)[0]
+
+
+def split_pfpn_params(argv: list[str]) -> tuple[list[str] | None, list[str]]:
+    """Take the package's own ``--pfpn-params`` out of the zoo's arguments.
+
+    :param argv: the command-line arguments (without the program name)
+    :return: the names given (None without the flag) and the remaining arguments
+    :raises ValueError: for ``--pfpn-params`` without a name
+    """
+    parser = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
+    parser.add_argument("--pfpn-params", type=str, nargs="*", default=None)
+    args, rest = parser.parse_known_args(argv)
+    if args.pfpn_params is not None and not args.pfpn_params:
+        raise ValueError("--pfpn-params needs at least one knob name, e.g. --pfpn-params n_particles temperature")
+    return args.pfpn_params, rest
 
 
 def import_gym_packages(packages: list[str]) -> None:
@@ -85,10 +112,11 @@ def with_conf_file(argv: list[str]) -> list[str]:
     return out
 
 
-def prepare_zoo_train(argv: list[str]) -> dict[str, Any]:
+def prepare_zoo_train(argv: list[str], pfpn_params: list[str] | None = None) -> dict[str, Any]:
     """Everything the package adds before the zoo trains: tables, env packages, checks, PFPN search.
 
-    :param argv: the command-line arguments (without the program name)
+    :param argv: the zoo's command-line arguments (without the program name)
+    :param pfpn_params: ``--pfpn-params``: search only these PFPN knobs (needs ``-optimize``)
     :return: the hyperparameter entry as read from the YAML (overrides applied)
     :raises ValueError: on bad input, before anything is created
     """
@@ -100,7 +128,7 @@ def prepare_zoo_train(argv: list[str]) -> dict[str, Any]:
         load_hyperparams,
         resolve_policy,
     )
-    from sb3_pfpn.zoo.optimize import add_pfpn_search, check_study_args
+    from sb3_pfpn.zoo.optimize import add_pfpn_search, check_study_args, parse_pfpn_params
 
     add_dpg_to_zoo()
     args = parse_zoo_train_args(argv)
@@ -119,7 +147,12 @@ def prepare_zoo_train(argv: list[str]) -> dict[str, Any]:
             samplers = ", ".join(sorted(HYPERPARAMS_SAMPLER))
             raise ValueError(f"rl_zoo3 has no hyperparameter sampler for {args.algo!r} (samplers: {samplers}).")
     policy_class = resolve_policy(hyperparams["policy"], algo_class)
-    add_pfpn_search(args.algo, policy_class, eval_policy_kwargs(hyperparams.get("policy_kwargs")))
+    pfpn_only = None
+    if pfpn_params is not None:
+        if not args.optimize_hyperparameters:
+            raise ValueError("--pfpn-params chooses what -optimize searches: add -optimize, or drop --pfpn-params")
+        pfpn_only = parse_pfpn_params(pfpn_params, policy_class)
+    add_pfpn_search(args.algo, policy_class, eval_policy_kwargs(hyperparams.get("policy_kwargs")), pfpn_only)
     return hyperparams
 
 
@@ -135,8 +168,9 @@ def train(argv: list[str] | None = None) -> None:
     add_dpg_to_zoo()  # also for --help, which lists the algorithms
     if not {"-h", "--help"} & set(argv):
         try:
+            pfpn_params, argv = split_pfpn_params(argv)
             argv = with_conf_file(argv)
-            prepare_zoo_train(argv)
+            prepare_zoo_train(argv, pfpn_params)
         except ValueError as error:
             raise SystemExit(f"sb3-pfpn-train: error: {error}") from None
     from rl_zoo3.train import train as zoo_train
