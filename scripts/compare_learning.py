@@ -76,16 +76,27 @@ ALGOS: dict[str, tuple[type[BaseAlgorithm], dict[str, Any], int, bool]] = {
 POLICIES: dict[str, str] = {"gaussian": "MlpPolicy", "pfpn": "PFPNMlpPolicy"}
 
 
-def policy_label(policy: str, n_particles: int) -> str:
-    """``gaussian`` or ``pfpn<n>``."""
-    return f"pfpn{n_particles}" if policy == "pfpn" else policy
+def policy_label(policy: str, n_particles: int, temperature: float | None = None) -> str:
+    """``gaussian``, ``pfpn<n>`` or, with a Gumbel-softmax temperature, ``pfpn<n>[temperature=<t>]``."""
+    if policy != "pfpn":
+        return policy
+    return f"pfpn{n_particles}" + (f"[temperature={temperature:g}]" if temperature is not None else "")
 
 
 def run_job(
-    algo: str, env_id: str, policy: str, n_particles: int, seed: int, timesteps: int, eval_freq: int, eval_episodes: int
+    algo: str,
+    env_id: str,
+    policy: str,
+    n_particles: int,
+    seed: int,
+    timesteps: int,
+    eval_freq: int,
+    eval_episodes: int,
+    temperature: float | None = None,
 ) -> dict[str, Any]:
     """Train one model with periodic evaluation (runs in a worker process).
 
+    :param temperature: PFPN SAC's Gumbel-softmax temperature (None: the policy's default 1.0)
     :return: the run's record (one JSON line)
     """
     th.set_num_threads(1)
@@ -95,7 +106,9 @@ def run_job(
     if normalize:
         env = VecNormalize(env, **NORM_KWARGS)
         eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
-    policy_kwargs = {"n_particles": n_particles} if policy == "pfpn" else {}
+    policy_kwargs: dict[str, Any] = {"n_particles": n_particles} if policy == "pfpn" else {}
+    if policy == "pfpn" and temperature is not None:
+        policy_kwargs["temperature"] = temperature
     model = algo_class(POLICIES[policy], env, policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0, **algo_kwargs)
     callback = PeriodicEval(eval_env, eval_freq, eval_episodes)
     start = time.perf_counter()
@@ -103,7 +116,7 @@ def run_job(
     wall_s = time.perf_counter() - start
     return {
         "env": env_id,
-        "policy": policy_label(policy, n_particles),
+        "policy": policy_label(policy, n_particles, temperature if policy == "pfpn" else None),
         "sb3_policy": POLICIES[policy],
         "policy_kwargs": policy_kwargs,
         "seed": seed,
@@ -157,7 +170,7 @@ def write_markdown(path: Path, env_id: str, args: argparse.Namespace, rows: list
     else:
         setup = (
             f"{args.algo.upper()} ({args.timesteps} steps, {n_envs} env, no normalisation): {algo_kwargs}, SB3 defaults "
-            "otherwise (network [256, 256] ReLU); PFPN adds only n_particles"
+            "otherwise (network [256, 256] ReLU); PFPN adds only n_particles (and the temperature its label names)"
         )
     lines = [
         f"# {args.algo.upper()} learning on {env_id}: Gaussian `MlpPolicy` vs `PFPNMlpPolicy`",
@@ -216,6 +229,9 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--timesteps", type=int, default=100_000, help="training steps per run")
     parser.add_argument("--policies", nargs="+", choices=sorted(POLICIES), default=["gaussian", "pfpn"], help="policies")
     parser.add_argument("--n-particles", type=int, default=10, help="PFPN particles per action dimension")
+    parser.add_argument(
+        "--temperature", type=float, default=None, help="PFPN SAC's Gumbel-softmax temperature (default: the policy's 1.0)"
+    )
     parser.add_argument("--eval-freq", type=int, default=10_000, help="env steps between evaluations")
     parser.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation")
     parser.add_argument("--workers", type=int, default=2, help="parallel processes")
@@ -226,20 +242,33 @@ def parse_args() -> argparse.Namespace:
 def main() -> None:
     """Run the missing jobs in parallel, append each as it finishes, rebuild table and plot."""
     args = parse_args()
+    if args.temperature is not None and (args.algo != "sac" or args.temperature <= 0):
+        raise SystemExit("--temperature is PFPN SAC's Gumbel-softmax temperature: a positive number with --algo sac")
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     stem = f"learning_{args.algo}_{args.env}"
     jsonl = out / f"{stem}.jsonl"
-    labels = [policy_label(p, args.n_particles) for p in args.policies]
     done = {(r["policy"], r["seed"], r["timesteps"]) for r in load_records(jsonl)}
     jobs = [
-        (p, s) for s in args.seeds for p in args.policies if (policy_label(p, args.n_particles), s, args.timesteps) not in done
+        (p, s)
+        for s in args.seeds
+        for p in args.policies
+        if (policy_label(p, args.n_particles, args.temperature), s, args.timesteps) not in done
     ]
     print(f"{len(jobs)} jobs to run, {len(args.seeds) * len(args.policies) - len(jobs)} already in {jsonl}", flush=True)
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         futures = {
             pool.submit(
-                run_job, args.algo, args.env, p, args.n_particles, s, args.timesteps, args.eval_freq, args.eval_episodes
+                run_job,
+                args.algo,
+                args.env,
+                p,
+                args.n_particles,
+                s,
+                args.timesteps,
+                args.eval_freq,
+                args.eval_episodes,
+                args.temperature,
             ): (p, s)
             for p, s in jobs
         }
@@ -253,6 +282,8 @@ def main() -> None:
             )
     # Every seed in the file counts (reruns add up); curves must share the evaluation grid.
     runs = [r for r in load_records(jsonl) if r["timesteps"] == args.timesteps and r["eval_freq"] == args.eval_freq]
+    # every policy in the file at this budget gets a row, the Gaussian first
+    labels = sorted({r["policy"] for r in runs}, key=lambda label: (label != "gaussian", label))
     rows = summarize(runs, labels)
     write_markdown(out / f"{stem}.md", args.env, args, rows)
     plot(out / f"{stem}.png", args.algo, args.env, runs, labels)

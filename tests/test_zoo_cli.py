@@ -452,3 +452,40 @@ def test_entry_points_parse_as_the_zoo_and_exit_with_the_message() -> None:
         enjoy(["--algo", "dpg", "--env", "Nope-v0"])
     with pytest.raises(SystemExit, match="Cannot import --gym-packages 'no_such_module'"):
         enjoy(["--algo", "dpg", "--env", "Pendulum-v1", "--gym-packages", "no_such_module"])
+
+
+# ----- the study table ----------------------------------------------------------------------
+def test_study_table_lists_every_trial_best_first_and_refuses_a_missing_study(tmp_path: Path) -> None:
+    from sb3_pfpn.zoo.study import main, study_rows, study_table
+
+    storage = str(tmp_path / "study.log")
+    study = optuna.create_study(
+        study_name="knobs",
+        direction="maximize",
+        storage=optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage)),
+    )
+    values = {5: -300.0, 10: -150.0, 20: -200.0}
+    for n in (5, 10, 20):
+        study.enqueue_trial({"n_particles": n})
+        trial = study.ask()
+        trial.suggest_categorical("n_particles", [5, 10, 20])
+        study.tell(trial, values[n])
+    pruned = study.ask()
+    pruned.suggest_categorical("n_particles", [5, 10, 20])
+    study.tell(pruned, state=optuna.trial.TrialState.PRUNED)
+    direction, rows = study_rows(storage, "knobs")
+    assert direction == "maximize"
+    assert [(r["number"], r["state"]) for r in rows] == [(1, "COMPLETE"), (2, "COMPLETE"), (0, "COMPLETE"), (3, "PRUNED")]
+    text = study_table(storage, "knobs")
+    assert "best: trial 1, value -150: n_particles=10" in text
+    assert "4 trials (3 complete, 1 pruned)" in text
+    assert text.index("| 1 | complete | -150 | 10 |") < text.index("| 0 | complete | -300 | 5 |")
+    out = tmp_path / "study.md"
+    main(["--storage", storage, "--study-name", "knobs", "--out", str(out)])
+    assert out.read_text(encoding="utf-8") == text
+    with pytest.raises(SystemExit):
+        main(["--storage", storage, "--study-name", "other"])
+    with pytest.raises(SystemExit):
+        main(["--storage", str(tmp_path / "none.log"), "--study-name", "knobs"])
+    with pytest.raises(ValueError, match=r"'other' is not in .* \(its studies: \['knobs'\]\)"):
+        study_rows(storage, "other")
