@@ -20,7 +20,18 @@ import numpy as np
 import sb3_pfpn.envs  # noqa: F401  (registers the puddle world)
 from sb3_pfpn.dpg.baselines import LEARNERS, TileIndices, run_learner
 
-__all__ = ["ENVS", "GAMMA", "TILES", "auc", "best_config", "default_grid", "run_job", "summary_rows", "zero_action_return"]
+__all__ = [
+    "ENVS",
+    "GAMMA",
+    "TILES",
+    "auc",
+    "best_config",
+    "default_grid",
+    "run_job",
+    "summary_rows",
+    "trace_run",
+    "zero_action_return",
+]
 
 ENVS = ("MountainCarContinuous-v0", "Pendulum-v1", "sb3_pfpn/PuddleWorld-v0")
 GAMMA = {"sb3_pfpn/PuddleWorld-v0": 0.999}
@@ -99,6 +110,67 @@ def run_job(
         "wall_s": result["wall_s"],
         "tiles": TILES,
         "max_episode_steps": max_episode_steps,
+    }
+
+
+def trace_run(
+    method: str,
+    env_id: str,
+    config: dict[str, Any],
+    seed: int,
+    steps: int,
+    window: int = 2000,
+    max_episode_steps: int = 5000,
+) -> dict[str, Any]:
+    """Where one training run's agent goes: a diagnostic of the same training loop as :func:`run_job`, no tests.
+
+    :param method: a key of :data:`~sb3_pfpn.dpg.baselines.LEARNERS`
+    :param env_id: gymnasium id
+    :param config: the learner's step sizes (and ``sigma_beta``, ``actor_bias``, ...)
+    :param seed: run seed (noise and env), as in :func:`run_job`
+    :param steps: training steps
+    :param window: the last ``window`` training steps are summarised
+    :param max_episode_steps: episode cut (the paper: 5000)
+    :return: ``first_terminal`` (training step of the first terminal state, None if never),
+        ``terminals`` (episodes that ended in a terminal state), ``obs_mean`` / ``obs_std`` of the
+        observations over the window ``(d,)``, ``mu_mean`` (mean action over the window's
+        states, ``(m,)``), ``mu_at_bound`` (fraction of those within 0.1% of a bound, ``(m,)``)
+    """
+    env = gym.make(env_id, max_episode_steps=max_episode_steps)
+    assert isinstance(env.observation_space, gym.spaces.Box) and isinstance(env.action_space, gym.spaces.Box)
+    features = TileIndices(env.observation_space, **TILES)
+    learner = LEARNERS[method](features, env.action_space.low, env.action_space.high, GAMMA.get(env_id, 0.99), seed, **config)
+    obs, _ = env.reset(seed=seed)
+    first_terminal, terminals, last = None, 0, []
+    for t in range(1, steps + 1):
+        action = learner.behaviour(obs)
+        next_obs, reward, terminated, truncated, _ = env.step(np.clip(action, learner.low, learner.high))
+        learner.update(obs, action, float(reward), next_obs, terminated)
+        obs = next_obs
+        if t > steps - window:
+            last.append(np.asarray(obs, dtype=float))
+        if terminated:
+            terminals += 1
+            first_terminal = t if first_terminal is None else first_terminal
+        if terminated or truncated:
+            obs, _ = env.reset()
+    states = np.array(last)
+    mu = np.array([learner.mean_action(s) for s in states])
+    span = learner.high - learner.low
+    at_bound = (np.minimum(mu - learner.low, learner.high - mu) <= 1e-3 * span).mean(axis=0)
+    return {
+        "method": method,
+        "env": env_id,
+        "config": config,
+        "seed": seed,
+        "steps": steps,
+        "window": window,
+        "first_terminal": first_terminal,
+        "terminals": terminals,
+        "obs_mean": states.mean(axis=0).tolist(),
+        "obs_std": states.std(axis=0).tolist(),
+        "mu_mean": mu.mean(axis=0).tolist(),
+        "mu_at_bound": at_bound.tolist(),
     }
 
 
