@@ -23,6 +23,7 @@ from sb3_pfpn.dpg.baselines import LEARNERS, TileIndices, run_learner
 __all__ = [
     "ENVS",
     "GAMMA",
+    "SIGMA_BETAS",
     "TILES",
     "auc",
     "best_config",
@@ -44,19 +45,31 @@ TILES = {"n_tilings": 8, "n_tiles": 6}
 COPDAC_CRITIC_STEPS = [1e-2, 1e-1, 1.0]
 #: SAC's and OffPAC's (alpha_theta, alpha_v) grid; alpha_sigma = alpha_theta.
 STOCHASTIC_GRID = ([1e-3, 1e-2], [1e-1, 1.0])
+#: Behaviour std of COPDAC-Q and OffPAC as a fraction of the half-range: half the legal range's
+#: half (0.5) and the stochastic policies' initial std, half the legal range (1.0). The paper sweeps
+#: its variance parameters in 5.1 and gives no behaviour variance in 5.2; 1.0 was added after the
+#: 100k puddle-world run, whose failed seeds never found the goal (docs/algorithms/dpg.md).
+SIGMA_BETAS = [0.5, 1.0]
 
 
 def default_grid() -> dict[str, list[dict[str, float]]]:
-    """Each method's step-size grid (the paper sweeps step sizes; it does not give its grids)."""
+    """Each method's grid: step sizes, and the behaviour std where a method has one (the paper gives no grids).
+
+    :return: ``{method: [config, ...]}``; COPDAC-Q: 2 actor x 3 critic step sizes x 2 ``sigma_beta``
+        (12); SAC: 2 x 2 step sizes (4); OffPAC: 2 x 2 step sizes x 2 ``sigma_beta`` (8)
+    """
     copdac = [
-        {"alpha_theta": at, "alpha_w": aw, "alpha_v": aw, "sigma_beta": 0.5}
-        for at, aw in itertools.product([1e-3, 1e-2], COPDAC_CRITIC_STEPS)
+        {"alpha_theta": at, "alpha_w": aw, "alpha_v": aw, "sigma_beta": sb}
+        for sb, at, aw in itertools.product(SIGMA_BETAS, [1e-3, 1e-2], COPDAC_CRITIC_STEPS)
     ]
     return {
         "copdac_q": copdac,
         "copdac_q_bounded": [dict(c) for c in copdac],
         "sac": [{"alpha_theta": at, "alpha_v": av} for at, av in itertools.product(*STOCHASTIC_GRID)],
-        "offpac": [{"alpha_theta": at, "alpha_v": av, "sigma_beta": 0.5} for at, av in itertools.product(*STOCHASTIC_GRID)],
+        "offpac": [
+            {"alpha_theta": at, "alpha_v": av, "sigma_beta": sb}
+            for sb, (at, av) in itertools.product(SIGMA_BETAS, itertools.product(*STOCHASTIC_GRID))
+        ],
     }
 
 
