@@ -137,7 +137,7 @@ def trace_run(
 ) -> dict[str, Any]:
     """Where one training run's agent goes: a diagnostic of the same training loop as :func:`run_job`, no tests.
 
-    :param method: a key of :data:`~sb3_pfpn.dpg.baselines.LEARNERS`
+    :param method: a key of ``sb3_pfpn.dpg.baselines.LEARNERS``
     :param env_id: gymnasium id
     :param config: the learner's step sizes (and ``sigma_beta``, ``actor_bias``, ...)
     :param seed: run seed (noise and env), as in :func:`run_job`

@@ -73,7 +73,7 @@ def searchable_pfpn_params(policy_class: type) -> tuple[str, ...]:
     """The PFPN trial params that ``policy_class`` has (``temperature`` only for stochastic off-policy actors).
 
     :param policy_class: a PFPN policy class
-    :return: a subset of :data:`PFPN_PARAMS`, in its order
+    :return: a subset of ``PFPN_PARAMS``, in its order
     """
     return tuple(name for name in PFPN_PARAMS if name != "temperature" or _has_temperature(policy_class))
 
@@ -81,7 +81,7 @@ def searchable_pfpn_params(policy_class: type) -> tuple[str, ...]:
 def convert_pfpn_params(params: dict[str, Any], n_particles: int | None = None) -> dict[str, Any]:
     """PFPN trial params as ``policy_kwargs`` entries.
 
-    :param params: trial params, a subset of :data:`PFPN_PARAMS`
+    :param params: trial params, a subset of ``PFPN_PARAMS``
     :param n_particles: the particle count the threshold scale refers to when ``params`` has no
         ``n_particles`` (the YAML's, else the package default 10)
     :return: ``n_particles``, ``resample_interval``, ``resample_threshold`` and ``temperature``
@@ -104,7 +104,7 @@ def sample_pfpn_params(
 
     :param trial: the Optuna trial
     :param policy_class: a PFPN policy class (``temperature`` only for the SAC/TQC/CrossQ actors)
-    :param names: the knobs to search (default: all of :func:`searchable_pfpn_params`)
+    :param names: the knobs to search (default: all of :func:`~sb3_pfpn.zoo.optimize.searchable_pfpn_params`)
     :param n_particles: the YAML's particle count, for the threshold when ``n_particles`` is not searched
     :return: the knobs as ``policy_kwargs`` entries
     """
@@ -127,7 +127,7 @@ def parse_pfpn_params(names: list[str], policy_class: type) -> tuple[str, ...]:
 
     :param names: the names given
     :param policy_class: the run's policy class
-    :return: the names, in :data:`PFPN_PARAMS` order
+    :return: the names, in ``PFPN_PARAMS`` order
     :raises ValueError: for a policy that is not a PFPN policy, an unknown or repeated name
     """
     if not is_pfpn_policy(policy_class):
@@ -220,7 +220,7 @@ def add_pfpn_search(
     :param policy_class: the run's policy class
     :param base_policy_kwargs: the YAML's ``policy_kwargs`` (evaluated), kept under the sampled ones
     :param pfpn_only: search only these PFPN knobs and keep the YAML's other hyperparameters
-        (checked with :func:`parse_pfpn_params`); None: the zoo's space and every PFPN knob
+        (checked with :func:`~sb3_pfpn.zoo.optimize.parse_pfpn_params`); None: the zoo's space and every PFPN knob
     :return: whether the entries now search the PFPN knobs
     """
     from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
