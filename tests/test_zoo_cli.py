@@ -31,6 +31,15 @@ from sb3_pfpn.zoo.train import parse_zoo_train_args, prepare_zoo_train, split_pf
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "CUDA_VISIBLE_DEVICES": "", "PYTHONWARNINGS": "ignore"}
 QUIET = ["--num-threads", "1", "--eval-freq", "-1", "--verbose", "0", "-f", "logs"]
 SAC_ARGS = {"using_her_replay_buffer": False, "her_kwargs": {}}
+#: A PFPN SAC entry that trains for a few updates (the -optimize tests' trials).
+TINY_SAC_YAML = """
+Pendulum-v1:
+  n_timesteps: 300
+  policy: 'PFPNMlpPolicy'
+  learning_starts: 260
+  buffer_size: 1000
+  policy_kwargs: "dict(n_particles=5)"
+"""
 
 
 def write_yaml(path: Path, text: str) -> str:
@@ -180,14 +189,7 @@ def test_entry_point_stops_before_training_on_bad_input(tmp_path: Path) -> None:
 def test_two_workers_share_one_study_and_search_the_pfpn_knobs(tmp_path: Path, zoo_tables: None) -> None:
     conf = write_yaml(
         tmp_path / "sac.yml",
-        """
-        Pendulum-v1:
-          n_timesteps: 300
-          policy: 'PFPNMlpPolicy'
-          learning_starts: 260
-          buffer_size: 1000
-          policy_kwargs: "dict(n_particles=5)"
-        """,
+        TINY_SAC_YAML,
     )
     storage = tmp_path / "optuna" / "study.log"
     common = ["--algo", "sac", "--env", "Pendulum-v1", "--conf-file", conf, "-optimize", "--n-trials", "2"]
@@ -283,14 +285,7 @@ def test_pfpn_params_search_only_the_named_knobs_and_keep_the_yaml(tmp_path: Pat
 def test_pfpn_params_end_to_end_searches_two_knobs(tmp_path: Path) -> None:
     conf = write_yaml(
         tmp_path / "sac.yml",
-        """
-        Pendulum-v1:
-          n_timesteps: 300
-          policy: 'PFPNMlpPolicy'
-          learning_starts: 260
-          buffer_size: 1000
-          policy_kwargs: "dict(n_particles=5)"
-        """,
+        TINY_SAC_YAML,
     )
     storage = tmp_path / "study.log"
     run(

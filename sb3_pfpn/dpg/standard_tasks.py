@@ -18,7 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 import sb3_pfpn.envs  # noqa: F401  (registers the puddle world)
-from sb3_pfpn.dpg.baselines import LEARNERS, TileIndices, run_learner
+from sb3_pfpn.dpg.baselines import LEARNERS, LinearLearner, TileIndices, run_learner
 
 __all__ = [
     "ENVS",
@@ -28,6 +28,7 @@ __all__ = [
     "auc",
     "best_config",
     "default_grid",
+    "make_learner",
     "run_job",
     "summary_rows",
     "trace_run",
@@ -78,6 +79,21 @@ def auc(curve: list[list[float]]) -> float:
     return float(np.mean([r for _, r in curve]))
 
 
+def make_learner(method: str, env: gym.Env, config: dict[str, Any], seed: int) -> LinearLearner:
+    """A fresh learner of ``method`` on the task's tile coding, discount and action box.
+
+    :param method: a key of ``sb3_pfpn.dpg.baselines.LEARNERS``
+    :param env: the task (its spec id gives the discount)
+    :param config: the learner's step sizes (and ``sigma_beta``, ``actor_bias``, ...)
+    :param seed: seed of the learner's noise
+    """
+    assert isinstance(env.observation_space, gym.spaces.Box) and isinstance(env.action_space, gym.spaces.Box)
+    assert env.spec is not None
+    features = TileIndices(env.observation_space, **TILES)
+    gamma = GAMMA.get(env.spec.id, 0.99)
+    return LEARNERS[method](features, env.action_space.low, env.action_space.high, gamma, seed, **config)
+
+
 def run_job(
     method: str,
     env_id: str,
@@ -99,10 +115,7 @@ def run_job(
     :param eval_episodes: episodes per test
     :param max_episode_steps: episode cut (the paper: 5000)
     """
-    env = gym.make(env_id)
-    assert isinstance(env.observation_space, gym.spaces.Box) and isinstance(env.action_space, gym.spaces.Box)
-    features = TileIndices(env.observation_space, **TILES)
-    learner = LEARNERS[method](features, env.action_space.low, env.action_space.high, GAMMA.get(env_id, 0.99), seed, **config)
+    learner = make_learner(method, gym.make(env_id), config, seed)
     result = run_learner(learner, env_id, steps, seed, eval_every, eval_episodes, max_episode_steps)
     curve = result["curve"]
     diverged = result["diverged"]
@@ -150,9 +163,7 @@ def trace_run(
         states, ``(m,)``), ``mu_at_bound`` (fraction of those within 0.1% of a bound, ``(m,)``)
     """
     env = gym.make(env_id, max_episode_steps=max_episode_steps)
-    assert isinstance(env.observation_space, gym.spaces.Box) and isinstance(env.action_space, gym.spaces.Box)
-    features = TileIndices(env.observation_space, **TILES)
-    learner = LEARNERS[method](features, env.action_space.low, env.action_space.high, GAMMA.get(env_id, 0.99), seed, **config)
+    learner = make_learner(method, env, config, seed)
     obs, _ = env.reset(seed=seed)
     first_terminal, terminals, last = None, 0, []
     for t in range(1, steps + 1):
