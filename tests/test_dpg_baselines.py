@@ -14,7 +14,8 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 import sb3_pfpn  # noqa: F401  (registers the envs)
 from sb3_pfpn import DPG, TileCoding
 from sb3_pfpn.dpg.bandit_experiment import sac_b_gradient
-from sb3_pfpn.dpg.baselines import COPDACQ, SAC, OffPAC, TileIndices, run_learner
+from sb3_pfpn.dpg.baselines import COPDACQ, SAC, OffPAC, TileIndices, noise_rng, run_learner
+from sb3_pfpn.dpg.standard_tasks import make_learner
 
 SPACE_1D = spaces.Box(0.0, 1.0, (1,), dtype=np.float32)
 
@@ -143,3 +144,19 @@ def test_learners_run_on_the_puddle_world() -> None:
     result = run_learner(learner, "sb3_pfpn/PuddleWorld-v0", 5000, 0, 5000, 1)
     assert not result["diverged"] and result["episodes"] > 10
     assert result["curve"][-1][1] > -1000  # a test episode that reached the goal (5000 steps of -1 otherwise)
+
+
+@pytest.mark.parametrize("method", ["copdac_q_bounded", "offpac", "sac"])
+def test_behaviour_noise_stream_is_not_the_env_stream(method: str) -> None:
+    """A learner seeded like its env must not replay the env's random numbers as its exploration.
+
+    With ``default_rng(seed)`` both were PCG64(SeedSequence(seed)): the puddle world's dynamics
+    noise of step t was the behaviour noise of step t + 1.
+    """
+    env = gym.make("sb3_pfpn/PuddleWorld-v0")
+    learner = make_learner(method, env, {}, seed=3)
+    env.reset(seed=3)
+    env_draws = env.unwrapped.np_random.normal(size=200)
+    assert not np.isin(learner.rng.normal(size=200), env_draws).any()
+    # the stream is still a function of the seed alone
+    assert np.array_equal(make_learner(method, env, {}, seed=3).rng.normal(size=5), noise_rng(3).normal(size=5))

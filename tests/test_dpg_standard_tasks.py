@@ -64,15 +64,15 @@ def test_trace_follows_the_same_training_as_run_job_and_reports_where_the_agent_
     from sb3_pfpn.dpg.standard_tasks import run_job, trace_run
 
     config = {"alpha_theta": 0.01, "alpha_w": 1.0, "alpha_v": 1.0, "sigma_beta": 0.5}
-    # seed 4 reaches the goal early; 3000 steps hold no 5000-step cut, so every training episode ends at the goal
-    job = run_job("copdac_q_bounded", ENV, config, 4, 3000, 3000, 1)
-    trace = trace_run("copdac_q_bounded", ENV, config, 4, 3000, window=500)
+    # seed 6 reaches the goal early; 3000 steps hold no 5000-step cut, so every training episode ends at the goal
+    job = run_job("copdac_q_bounded", ENV, config, 6, 3000, 3000, 1)
+    trace = trace_run("copdac_q_bounded", ENV, config, 6, 3000, window=500)
     assert trace["terminals"] == job["episodes"] > 0  # the same behaviour draws and updates
     assert 0 < trace["first_terminal"] < 3000
     assert len(trace["obs_mean"]) == len(trace["obs_std"]) == 2
     assert len(trace["mu_mean"]) == len(trace["mu_at_bound"]) == 2
     assert all(-0.05 <= mu <= 0.05 for mu in trace["mu_mean"])  # the bounded actor stays in the Box
     assert all(0.0 <= f <= 1.0 for f in trace["mu_at_bound"])
-    # seed 0 never reaches the goal at this config (benchmarks/results/dpg_5_2_puddle_trace.md)
+    # seed 0 never reaches the goal at this config in 3000 steps
     stuck = trace_run("copdac_q_bounded", ENV, config, 0, 3000, window=500)
     assert stuck["first_terminal"] is None and stuck["terminals"] == 0

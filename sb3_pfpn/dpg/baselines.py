@@ -37,12 +37,14 @@ from sb3_pfpn.common.features import TileCoding
 __all__ = [
     "COPDACQ",
     "LEARNERS",
+    "NOISE_STREAM",
     "SAC",
     "BoundedCOPDACQ",
     "LinearLearner",
     "OffPAC",
     "TileIndices",
     "evaluate_mean_policy",
+    "noise_rng",
     "run_learner",
 ]
 
@@ -69,6 +71,24 @@ class TileIndices:
         return (tiles * self.strides).sum(-1) + self.base
 
 
+#: Spawn key of the learners' behaviour-noise stream (see :func:`noise_rng`).
+NOISE_STREAM = 1
+
+
+def noise_rng(seed: int) -> np.random.Generator:
+    """The behaviour-noise generator of a run seeded ``seed``: a child stream of ``seed``.
+
+    ``np.random.default_rng(seed)`` would be the very stream of an env reset with ``seed=seed``
+    (gymnasium seeds ``np_random`` with ``PCG64(SeedSequence(seed))`` too): on the puddle world the
+    env's dynamics noise of step ``t`` was then the behaviour noise of step ``t + 1``, a correlation
+    that raised COPDAC-Q's goal rate from about 55% to 80% of the seeds at 12k steps (docs/algorithms/dpg.md).
+
+    :param seed: the run seed
+    :return: a generator independent of ``default_rng(seed)``
+    """
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(NOISE_STREAM,)))
+
+
 class LinearLearner:
     """Shared parts: features, the linear baseline ``V(s) = v^T phi(s) (+ b)``, the action box.
 
@@ -76,7 +96,9 @@ class LinearLearner:
     :param low: action lower bounds ``(m,)``
     :param high: action upper bounds ``(m,)``
     :param gamma: discount
-    :param seed: seed of the behaviour noise
+    :param seed: seed of the behaviour noise; the noise is drawn from the child stream
+        ``SeedSequence(seed, spawn_key=(NOISE_STREAM,))``, independent of the stream a gymnasium env
+        seeded with the same ``seed`` draws its dynamics noise from (``default_rng(seed)``)
     """
 
     name = "linear"
@@ -86,7 +108,7 @@ class LinearLearner:
         self.low, self.high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
         self.m, self.d, self.c = self.low.shape[0], features.n_features, features.value
         self.half_range = (self.high - self.low) / 2
-        self.rng = np.random.default_rng(seed)
+        self.rng = noise_rng(seed)
         self.v, self.v_b = np.zeros(self.d), 0.0
 
     def value(self, idx: np.ndarray) -> float:
