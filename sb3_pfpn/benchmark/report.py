@@ -123,6 +123,24 @@ def _fmt(stat: tuple[float, float, float], digits: int = 1) -> str:
     return f"{stat[0]:.{digits}f} [{stat[1]:.{digits}f}, {stat[2]:.{digits}f}]"
 
 
+def _settings_lines(records: list[dict[str, Any]]) -> list[str]:
+    """Where the records' hyperparameters come from: the runner's grid, zoo entries (``sb3_pfpn.zoo.records``), or both."""
+    zoo = any(r["job"].get("family") == "zoo" for r in records)
+    lines = []
+    if not zoo or not all(r["job"].get("family") == "zoo" for r in records):
+        lines.append(
+            "- settings: `sb3_pfpn/benchmark/grid.py` (the same for every policy of an algorithm; each record "
+            "in the JSONL file carries its full settings)"
+        )
+    if zoo:
+        lines.append(
+            "- zoo runs: trained by rl_zoo3 with each run's own hyperparameter entry (its `config.yml`, kept in "
+            "the record's `settings`) and evaluated by the zoo's `EvalCallback`; records made with "
+            "`python -m sb3_pfpn.zoo.records`"
+        )
+    return lines
+
+
 def write_report(records: list[dict[str, Any]], path: str | Path, title: str, command: str | None = None) -> dict[str, Any]:
     """Write the markdown table of :func:`aggregate` (with date, machine and versions of the runs).
 
@@ -145,8 +163,7 @@ def write_report(records: list[dict[str, Any]], path: str | Path, title: str, co
         f"- versions (last run): python {versions.get('python')}, torch {versions.get('torch')}, "
         f"stable-baselines3 {versions.get('stable_baselines3')}, gymnasium {versions.get('gymnasium')}, "
         f"sb3_pfpn {versions.get('sb3_pfpn')}",
-        "- settings: `sb3_pfpn/benchmark/grid.py` (the same for every policy of an algorithm; each record "
-        "in the JSONL file carries its full settings)",
+        *_settings_lines(records),
         "- final = the last deterministic evaluation; AUC = area under the eval curve / timesteps; IQM with "
         f"95% bootstrap CI (rliable, {_REPS} reps) across seeds",
         "",
