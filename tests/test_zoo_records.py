@@ -113,3 +113,19 @@ def test_bad_input_gets_a_clear_error(two_runs: Path, tmp_path: Path) -> None:
     (broken / "Pendulum-v1" / "args.yml").write_text("algo: ppo\nenv: Pendulum-v1\nseed: 1\n", encoding="utf-8")
     with pytest.raises(ValueError, match="not a readable EvalCallback file"):
         zoo_record(broken, "x")
+
+
+def test_config_of_a_trial_id_run_reads_safely(tmp_path: Path) -> None:
+    """``--trial-id`` runs dump the activation class; it reads as its name, and other python tags are refused."""
+    config = tmp_path / "config.yml"
+    config.write_text(
+        "!!python/object/apply:collections.OrderedDict\n"
+        "- - - policy_kwargs\n"
+        "    - activation_fn: !!python/name:torch.nn.modules.activation.ReLU ''\n"
+        "      n_particles: 10\n",
+        encoding="utf-8",
+    )
+    assert read_zoo_yaml(config) == {"policy_kwargs": {"activation_fn": "torch.nn.modules.activation.ReLU", "n_particles": 10}}
+    config.write_text("!!python/object/apply:os.system ['echo hi']\n", encoding="utf-8")
+    with pytest.raises(ValueError, match="not a readable zoo YAML"):
+        read_zoo_yaml(config)

@@ -41,11 +41,19 @@ def _ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict[str, Any]:
     return dict(pairs)
 
 
+def _python_name(loader: yaml.SafeLoader, suffix: str, node: yaml.Node) -> str:
+    return suffix  # ``!!python/name:torch.nn.modules.activation.ReLU ''`` -> its dotted name, not imported
+
+
 _ZooLoader.add_constructor(_ORDERED_DICT, _ordered_dict)
+_ZooLoader.add_multi_constructor("tag:yaml.org,2002:python/name:", _python_name)
 
 
 def read_zoo_yaml(path: str | Path) -> dict[str, Any]:
     """An ``args.yml`` or ``config.yml`` the zoo saved next to a run, as a plain dict.
+
+    Safe: the zoo's ``OrderedDict`` becomes a dict and a ``!!python/name:`` (an activation
+    class from ``--trial-id``) its dotted name; nothing is imported or called.
 
     :param path: the file
     :return: its mapping
