@@ -130,6 +130,18 @@ def test_defaults_check_runs_documented_settings_and_counts_goals() -> None:
     assert row.startswith("| dpg | LinearPolicy gamma=0.999, noise_std=0.5, policy_kwargs=") and row.endswith("seeds) |")
 
 
+def test_defaults_check_cuts_training_and_test_episodes_where_asked() -> None:
+    """``--max-episode-steps`` (the 5.2 protocol's 5000) reaches training and the test episodes, and the table says so."""
+    from sb3_pfpn.dpg.defaults_check import run_default, summarize
+
+    kwargs = dict(policy_kwargs=dict(bounded_actor=True, features_extractor_class="TileCoding"))
+    record = run_default("sb3_pfpn/PuddleWorld-v0", 0, 30, 1, "LinearPolicy", max_episode_steps=7, **kwargs)
+    # one 7-step test episode: -1 per step plus at most 400 * 0.1 per step in a puddle (5000 steps would cost >= 5000)
+    assert record["max_episode_steps"] == 7 and -7 * 41 <= record["final_return"] <= -1
+    assert record["train_episodes"] >= 30 // 7  # training episodes were cut too
+    assert "(episodes cut at 7 steps)" in summarize([record])[-1]
+
+
 def test_linear_policy_starts_at_zero_and_mlp_policy_does_not() -> None:
     """LinearPolicy's weights start at 0 (zero_init, the numpy twin's start); zero_init=False and MlpPolicy keep
     torch's init."""

@@ -38,13 +38,21 @@ ENVS: dict[str, str | None] = {
 }
 
 
-def evaluate(model: BaseAlgorithm, env_id: str, episodes: int, seed: int, terminated_out: list[bool] | None = None) -> float:
+def evaluate(
+    model: BaseAlgorithm,
+    env_id: str,
+    episodes: int,
+    seed: int,
+    terminated_out: list[bool] | None = None,
+    max_episode_steps: int | None = None,
+) -> float:
     """Mean undiscounted return of the deterministic actor over ``episodes`` episodes (seeds ``seed + k``).
 
     :param terminated_out: if given, one flag per episode is appended: it ended by termination (a
         goal: puddle world, mountain car), not by the time limit
+    :param max_episode_steps: episode cut (None: the env's registered limit)
     """
-    env = gym.make(env_id)
+    env = gym.make(env_id, max_episode_steps=max_episode_steps)
     returns = []
     for k in range(episodes):
         obs, _ = env.reset(seed=seed + k)
@@ -62,7 +70,13 @@ def evaluate(model: BaseAlgorithm, env_id: str, episodes: int, seed: int, termin
 
 
 def run_default(
-    env_id: str, seed: int, steps: int, eval_episodes: int = 5, policy: str = "MlpPolicy", **kwargs: Any
+    env_id: str,
+    seed: int,
+    steps: int,
+    eval_episodes: int = 5,
+    policy: str = "MlpPolicy",
+    max_episode_steps: int | None = None,
+    **kwargs: Any,
 ) -> dict[str, Any]:
     """Train the default ``DPG(policy, env_id, seed=seed, **kwargs)`` and evaluate it.
 
@@ -71,10 +85,12 @@ def run_default(
     :param steps: env steps
     :param eval_episodes: deterministic evaluation episodes after training (0: none)
     :param policy: ``"MlpPolicy"`` (the check itself) or ``"LinearPolicy"`` (the documented settings)
+    :param max_episode_steps: episode cut of training and evaluation (None: the env's registered
+        limit; the DPG paper's 5.2 protocol cuts at 5000)
     :param kwargs: overrides of DPG's defaults (none for the check itself; the documented settings
         otherwise); ``noise_std`` stands for ``action_noise=NormalActionNoise(0, noise_std)`` in the
         scaled action space, as rl_zoo3's ``noise_std``
-    :return: the record: ``diverged``, ``n_updates``, ``final_return`` (None when diverged),
+    :return: the record: ``diverged``, ``n_updates``, ``train_episodes``, ``final_return`` (None when diverged),
         ``final_terminated`` (fraction of the evaluation episodes that ended by termination),
         ``w_norm``, ``wall_s``
     """
@@ -88,7 +104,8 @@ def run_default(
 
         m = gym.make(env_id).action_space.shape[0]  # type: ignore[index]
         kwargs["action_noise"] = NormalActionNoise(np.zeros(m), float(kwargs.pop("noise_std")) * np.ones(m))
-    model = DPG(policy, env_id, seed=seed, device="cpu", **kwargs)
+    env = gym.make(env_id, max_episode_steps=max_episode_steps) if max_episode_steps else env_id
+    model = DPG(policy, env, seed=seed, device="cpu", **kwargs)
     start = time.perf_counter()
     error = None
     try:
@@ -97,7 +114,9 @@ def run_default(
         error = str(exc)
     wall = time.perf_counter() - start
     goal: list[bool] = []
-    final = None if error or eval_episodes == 0 else evaluate(model, env_id, eval_episodes, 10_000 + seed, goal)
+    final = None
+    if not error and eval_episodes > 0:
+        final = evaluate(model, env_id, eval_episodes, 10_000 + seed, goal, max_episode_steps)
     return {
         "algo": "dpg",
         "env": env_id,
@@ -105,10 +124,12 @@ def run_default(
         "steps": steps,
         "policy": policy,
         "overrides": overrides,
+        "max_episode_steps": max_episode_steps,
         "final_terminated": float(np.mean(goal)) if goal else None,
         "diverged": error is not None,
         "error": error,
         "n_updates": model._n_updates,
+        "train_episodes": model._episode_num,
         "w_norm": float(model.policy.w.norm()) if error is None else None,
         "final_return": final,
         "eval_episodes": eval_episodes,
@@ -124,6 +145,8 @@ def summarize(records: list[dict[str, Any]]) -> list[str]:
         settings = "defaults" if policy == "MlpPolicy" and not overrides else policy
         if overrides:
             settings += " " + ", ".join(f"{k}={v}" for k, v in sorted(overrides.items()))
+        if r.get("max_episode_steps"):
+            settings += f" (episodes cut at {r['max_episode_steps']} steps)"
         groups.setdefault((r.get("algo", "dpg"), r["env"], r["steps"], settings), []).append(r)
     lines = [
         "| algorithm | settings | env | steps | seeds | diverged | final return per seed (5 deterministic episodes) "
@@ -187,6 +210,9 @@ def main(argv: list[str] | None = None) -> None:
         help="JSON of DPG keyword arguments replacing defaults, e.g. the documented puddle-world settings; "
         '"noise_std" sets Gaussian behaviour noise (scaled actions)',
     )
+    parser.add_argument(
+        "--max-episode-steps", type=int, default=None, help="episode cut (default: the env's; the DPG paper's 5.2: 5000)"
+    )
     parser.add_argument("--report", action="store_true", help="print the table of --out and run nothing")
     args = parser.parse_args(argv)
     try:
@@ -213,7 +239,9 @@ def main(argv: list[str] | None = None) -> None:
             if args.algo == "td3":
                 result = run_td3(env_id, seed, args.steps, args.eval_episodes)
             else:
-                result = run_default(env_id, seed, args.steps, args.eval_episodes, args.policy, **dpg_kwargs)
+                result = run_default(
+                    env_id, seed, args.steps, args.eval_episodes, args.policy, args.max_episode_steps, **dpg_kwargs
+                )
             record = {**result, "machine": machine_info()}
             append_record(Path(args.out), record)
             print(
