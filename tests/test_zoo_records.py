@@ -111,6 +111,9 @@ def test_bad_input_gets_a_clear_error(two_runs: Path, tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="without --seed"):
         zoo_record(broken, "x")
     (broken / "Pendulum-v1" / "args.yml").write_text("algo: ppo\nenv: Pendulum-v1\nseed: 1\n", encoding="utf-8")
+    with pytest.raises(ValueError, match="has not finished"):  # a run still training: no final model yet
+        zoo_record(broken, "x")
+    (broken / "Pendulum-v1.zip").write_bytes(b"")
     with pytest.raises(ValueError, match="not a readable EvalCallback file"):
         zoo_record(broken, "x")
 

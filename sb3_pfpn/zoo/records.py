@@ -87,7 +87,8 @@ def zoo_record(run_dir: str | Path, label: str) -> dict[str, Any]:
         ``config.yml`` (its hyperparameters), conf file and command
     :raises FileNotFoundError: when the folder has no ``evaluations.npz`` (run with ``--eval-freq``)
         or no ``<env>/args.yml``
-    :raises ValueError: for a run without ``--seed`` or without evaluations
+    :raises ValueError: for a run without ``--seed``, one that has not finished (no final model)
+        or without evaluations
     """
     from sb3_pfpn.benchmark.run import auc, machine_info
 
@@ -104,6 +105,12 @@ def zoo_record(run_dir: str | Path, label: str) -> dict[str, Any]:
     command_file = args_files[0].with_name("command.txt")
     if args.get("seed") is None:
         raise ValueError(f"{run_dir} ran without --seed; records are keyed by seed, so rerun it with --seed N")
+    final_model = run_dir / f"{args_files[0].parent.name}.zip"
+    if not final_model.is_file():
+        raise ValueError(
+            f"{run_dir} has not finished (no final model {final_model.name}; the zoo writes evaluations.npz as it "
+            "goes): wait for the run, or leave its folder out"
+        )
     try:
         with np.load(npz) as data:
             timesteps, results = data["timesteps"], data["results"]
