@@ -376,6 +376,7 @@ PFPN_PPO = {"n_timesteps": 1000, "policy": "PFPNMlpPolicy", "n_envs": 2, "normal
         ({k: v for k, v in PFPN_PPO.items() if k != "n_timesteps"}, "ppo", "no 'n_timesteps' key"),
         ({**PFPN_PPO, "noise_type": "normal"}, "sac", "noise_type without noise_std"),
         ({**PFPN_PPO, "noise_std": 0.1}, "sac", "noise_std without noise_type"),
+        ({**PFPN_PPO, "env_kwargs": "dict(max_episode_steps=5000)"}, "ppo", "env_kwargs as 'dict(max_episode_steps=5000)'"),
         ({**PFPN_PPO, "policy": "stable_baselines3.sac.policies.SACPolicy"}, "ppo", "is not a policy for PPO"),
         ({**PFPN_PPO, "policy": "sb3_pfpn.NoSuchPolicy"}, "ppo", "Cannot import the policy class"),
         (PFPN_PPO, "ppx", "Unknown algorithm 'ppx' (did you mean 'ppo'?)"),
@@ -395,6 +396,7 @@ def test_check_hyperparams_refuses_bad_input(hyperparams: dict, algo: str, messa
         ({**PFPN_PPO, "policy_kwargs": "dict(temperature=0.5, n_particles=3)", "noise_type": None}, "sac"),
         ({**PFPN_PPO, "policy": "LinearPolicy", "alpha_theta": 1e-3, "noise_type": "normal", "noise_std": 0.1}, "dpg"),
         ({**PFPN_PPO, "policy": "MlpPolicy", "policy_kwargs": "dict(log_std_init=-1, net_arch=[8])"}, "ppo"),
+        ({**PFPN_PPO, "env_kwargs": {"max_episode_steps": 5000}}, "ppo"),
     ],
 )
 def test_check_hyperparams_accepts_good_input(hyperparams: dict, algo: str) -> None:

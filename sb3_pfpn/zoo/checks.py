@@ -388,6 +388,12 @@ def check_hyperparams(hyperparams: dict[str, Any], algo: str, env_id: str) -> No
         raise ValueError(f"{where} set noise_type without noise_std: add e.g. noise_std: 0.1.")
     if "noise_std" in hyperparams and hyperparams.get("noise_type") is None:
         raise ValueError(f"{where} set noise_std without noise_type: add noise_type: 'normal' (or 'ornstein-uhlenbeck').")
+    for key in ("env_kwargs", "monitor_kwargs"):
+        if key in hyperparams and hyperparams[key] is not None and not isinstance(hyperparams[key], dict):
+            raise ValueError(
+                f"{where} give {key} as {hyperparams[key]!r}: the zoo passes it with ** unevaluated, so it must be a "
+                f"YAML mapping, e.g. '{key}:' followed by an indented 'max_episode_steps: 5000'."
+            )
     for key in ("alpha_theta", "alpha_w", "alpha_v", "alpha_u"):
         if key in hyperparams and key in accepted_names(algo_class) and isinstance(hyperparams[key], str):
             raise ValueError(
