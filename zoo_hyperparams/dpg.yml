@@ -11,14 +11,10 @@
 #
 # - Pendulum-v1, MountainCarContinuous-v0, sb3_pfpn/PuddleWorld-v0: the paper's section 5.2
 #   setting, a linear actor and baseline on tile-coded features (`LinearPolicy` + `TileCoding`,
-#   8 tilings of 6 tiles per dimension), incremental COPDAC-Q, behaviour noise std 0.5 of the
-#   half-range, raw rewards, gamma 0.99 (0.999 puddle world), with the step sizes that
-#   scripts/dpg_standard_tasks.py selected per task (benchmarks/results/dpg_paper_tasks.md,
-#   2026-12-15: 30k steps, selected on 2 seeds, reported on 10). They are the best of a small grid,
-#   not settings that solve the tasks: at 30k steps COPDAC-Q reached the mountain-car goal in 1 of
-#   10 report seeds. The sweep cut episodes at 5000 steps; these entries keep gymnasium's limits
-#   (999 and 200 steps; the puddle world's registration has 5000). The pendulum and puddle-world
-#   entries are the settings that learn (below), not that sweep's.
+#   8 tilings of 6 tiles per dimension), incremental COPDAC-Q, raw rewards, gamma 0.99 (0.999
+#   puddle world), bounded to the action box (a deviation), with the step sizes and behaviour
+#   noise that scripts/dpg_standard_tasks.py selected per task (docs/algorithms/dpg.md, "Settings
+#   that learn" and the 100k runs of section 5.2). Each entry says where its values come from.
 # - sb3_pfpn/ContinuousBandit-v0 (m = 10), ContinuousBandit25-v0, ContinuousBandit50-v0: the
 #   paper's section 5.1 COPDAC-B as in sb3_pfpn/dpg/bandit_experiment.py (make_copdac_b): linear
 #   actor without bias (mu = theta), least-squares critic refitted on each batch of 2m steps
@@ -35,36 +31,45 @@
 #   (benchmarks/results/dpg_defaults.md): it does not diverge, it does not learn these tasks either.
 
 # --- the paper's section 5.2: linear actor on tile coding -----------------------------------
-MountainCarContinuous-v0: &tile-coded
-  n_timesteps: !!float 3e4
+# Pendulum-v1: the actor bounded to the action box and without a bias (`bounded_actor=True,
+# actor_bias=False`; the paper's linear actor theta^T phi(s) has no bias, the bounded output is a
+# deviation). Step sizes selected by scripts/dpg_standard_tasks.py
+# (benchmarks/results/dpg_pendulum200.md, 2026-12-15: 100k steps, gymnasium's 200-step episodes,
+# selected on 2 seeds, reported on 10: -151 against zero torque's -1072); checked with the DPG
+# class by `python -m sb3_pfpn.dpg.defaults_check` (benchmarks/results/dpg_defaults.md).
+Pendulum-v1: &tile-coded
+  n_timesteps: !!float 1e5
   policy: 'LinearPolicy'
   variant: 'copdac_q'
   natural: false
   incremental: true
-  alpha_theta: !!float 1e-3
+  alpha_theta: 0.01
   alpha_w: 1.0
   alpha_v: 1.0
   gamma: 0.99
   noise_type: 'normal'
   noise_std: 0.5
   policy_kwargs: "dict(features_extractor_class='TileCoding',
-                       features_extractor_kwargs=dict(n_tilings=8, n_tiles=6))"
-
-# Pendulum-v1: the same features with the actor bounded to the action box and without a bias
-# (`bounded_actor=True, actor_bias=False`; the paper's linear actor theta^T phi(s) has no bias, the
-# bounded output is a deviation). Step sizes selected by scripts/dpg_standard_tasks.py
-# (benchmarks/results/dpg_pendulum200.md, 2026-12-15: 100k steps, gymnasium's 200-step episodes,
-# selected on 2 seeds, reported on 10: -151 against zero torque's -1072); checked with the DPG
-# class by `python -m sb3_pfpn.dpg.defaults_check` (benchmarks/results/dpg_defaults.md).
-Pendulum-v1:
-  <<: *tile-coded
-  n_timesteps: !!float 1e5
-  alpha_theta: 0.01
-  alpha_w: 1.0
-  alpha_v: 1.0
-  policy_kwargs: "dict(features_extractor_class='TileCoding',
                        features_extractor_kwargs=dict(n_tilings=8, n_tiles=6),
                        bounded_actor=True, actor_bias=False)"
+
+# Mountain car: the bounded linear actor (with its bias) at the settings scripts/dpg_standard_tasks.py
+# selected for `copdac_q_bounded` (benchmarks/results/dpg_5_2_control.md, 2026-12-15: 100k steps,
+# selected on 2 seeds: goal on 10 of 10 report seeds), including the 5.2 protocol's 5000-step
+# training episodes (`env_kwargs: max_episode_steps`; with gymnasium's 999-step cut the DPG class
+# reached the goal on 1 of 5 seeds). Checked with the DPG class by `python -m
+# sb3_pfpn.dpg.defaults_check --max-episode-steps 5000` (benchmarks/results/dpg_defaults.md): goal
+# on 5 of 5 seeds. The zoo's evaluation env keeps gymnasium's 999 steps unless
+# `--eval-env-kwargs max_episode_steps:5000` is given.
+MountainCarContinuous-v0:
+  <<: *tile-coded
+  alpha_theta: !!float 1e-3
+  noise_std: 1.0
+  env_kwargs:
+    max_episode_steps: 5000
+  policy_kwargs: "dict(features_extractor_class='TileCoding',
+                       features_extractor_kwargs=dict(n_tilings=8, n_tiles=6),
+                       bounded_actor=True)"
 
 # The puddle world: the same features with the actor bounded to the action box
 # (`bounded_actor=True`, a deviation from the paper's unbounded linear actor, which diverged in
@@ -75,9 +80,6 @@ Pendulum-v1:
 sb3_pfpn/PuddleWorld-v0:
   <<: *tile-coded
   n_timesteps: !!float 5e4
-  alpha_theta: 0.01
-  alpha_w: 1.0
-  alpha_v: 1.0
   gamma: 0.999
   policy_kwargs: "dict(features_extractor_class='TileCoding',
                        features_extractor_kwargs=dict(n_tilings=8, n_tiles=6),
