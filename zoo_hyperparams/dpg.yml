@@ -75,12 +75,15 @@ MountainCarContinuous-v0:
 # (`bounded_actor=True`, a deviation from the paper's unbounded linear actor, which diverged in
 # every config of a 100k-step sweep). Step sizes selected by scripts/dpg_standard_tasks.py
 # (`copdac_q_bounded`, benchmarks/results/dpg_5_2_puddle.md, 2026-12-15: 100k steps, selected on
-# 2 seeds, reported on 30); checked with the DPG class itself at these settings by
-# `python -m sb3_pfpn.dpg.defaults_check` (benchmarks/results/dpg_defaults.md, "settings" column).
+# 2 seeds, reported on 30: the goal in 20 of 30), behaviour noise std 1.0 included; checked with the
+# DPG class itself at these settings by `python -m sb3_pfpn.dpg.defaults_check`
+# (benchmarks/results/dpg_defaults.md, "settings" column): the goal on 4 of 10 seeds at 50k steps
+# (2 of 5 with std 0.5). Runs that fail never find the goal, or sit in a corner after one or two.
 sb3_pfpn/PuddleWorld-v0:
   <<: *tile-coded
   n_timesteps: !!float 5e4
   gamma: 0.999
+  noise_std: 1.0
   policy_kwargs: "dict(features_extractor_class='TileCoding',
                        features_extractor_kwargs=dict(n_tilings=8, n_tiles=6),
                        bounded_actor=True)"
