@@ -77,7 +77,7 @@ MountainCarContinuous-v0:
 # (`copdac_q_bounded`, benchmarks/results/dpg_5_2_puddle.md, 2026-12-15: 100k steps, selected on
 # 2 seeds, reported on 30: the goal in 20 of 30), behaviour noise std 1.0 included; checked with the
 # DPG class itself at these settings by `python -m sb3_pfpn.dpg.defaults_check`
-# (benchmarks/results/dpg_defaults.md, "settings" column): the goal on 4 of 10 seeds at 50k steps
+# (benchmarks/results/dpg_defaults.md, "settings" column): the goal on 11 of 20 seeds at 50k steps
 # (2 of 5 with std 0.5). Runs that fail never find the goal, or sit in a corner after one or two.
 sb3_pfpn/PuddleWorld-v0:
   <<: *tile-coded
