@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import textwrap
@@ -10,18 +9,9 @@ from pathlib import Path
 
 import optuna
 import pytest
+from zoo_subprocess import ENV, TINY_SAC_YAML
 
 from sb3_pfpn.zoo.optimize import PFPN_PARAMS, check_study_args, open_storage
-
-ENV = {**os.environ, "OMP_NUM_THREADS": "1", "CUDA_VISIBLE_DEVICES": "", "PYTHONWARNINGS": "ignore"}
-SAC_YAML = """
-Pendulum-v1:
-  n_timesteps: 300
-  policy: 'PFPNMlpPolicy'
-  learning_starts: 260
-  buffer_size: 1000
-  policy_kwargs: "dict(n_particles=5)"
-"""
 
 
 def _train(*args: str, cwd: Path) -> subprocess.Popen:
@@ -38,7 +28,7 @@ def _train(*args: str, cwd: Path) -> subprocess.Popen:
 @pytest.mark.cluster  # two zoo processes and two more runs: about a minute here, run by make test-cluster
 def test_two_workers_share_a_sqlite_study_and_trial_ids_are_checked(tmp_path: Path) -> None:
     conf = tmp_path / "sac.yml"
-    conf.write_text(textwrap.dedent(SAC_YAML), encoding="utf-8")
+    conf.write_text(textwrap.dedent(TINY_SAC_YAML), encoding="utf-8")
     url = f"sqlite:///{tmp_path / 'db' / 'study.db'}"  # the db/ folder does not exist yet
     base = ["--algo", "sac", "--env", "Pendulum-v1", "--conf-file", str(conf), "--storage", url, "--study-name", "pfpn"]
     base += ["--num-threads", "1", "-f", "logs", "--verbose", "0", "--eval-episodes", "1"]

@@ -7,7 +7,6 @@ small YAML files (never ``zoo_hyperparams/``).
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import textwrap
@@ -19,6 +18,7 @@ import pytest
 from rl_zoo3 import hyperparams_opt
 from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.sac.policies import SACPolicy
+from zoo_subprocess import ENV, TINY_SAC_YAML
 
 from sb3_pfpn import DPG, PFPNActorCriticPolicy
 from sb3_pfpn.sac.policies import PFPNSACPolicy
@@ -28,18 +28,8 @@ from sb3_pfpn.zoo.enjoy import enjoy
 from sb3_pfpn.zoo.optimize import ACTOR_STEP_SIZES, CRITIC_STEP_SIZES, PFPN_PARAMS, sample_pfpn_params
 from sb3_pfpn.zoo.train import parse_zoo_train_args, prepare_zoo_train, split_pfpn_params, train
 
-ENV = {**os.environ, "OMP_NUM_THREADS": "1", "CUDA_VISIBLE_DEVICES": "", "PYTHONWARNINGS": "ignore"}
 QUIET = ["--num-threads", "1", "--eval-freq", "-1", "--verbose", "0", "-f", "logs"]
 SAC_ARGS = {"using_her_replay_buffer": False, "her_kwargs": {}}
-#: A PFPN SAC entry that trains for a few updates (the -optimize tests' trials).
-TINY_SAC_YAML = """
-Pendulum-v1:
-  n_timesteps: 300
-  policy: 'PFPNMlpPolicy'
-  learning_starts: 260
-  buffer_size: 1000
-  policy_kwargs: "dict(n_particles=5)"
-"""
 
 
 def write_yaml(path: Path, text: str) -> str:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import textwrap
@@ -11,11 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from zoo_subprocess import ENV
 
 from sb3_pfpn.benchmark.report import aggregate, write_report
 from sb3_pfpn.zoo.records import find_runs, main, read_zoo_yaml, zoo_record
 
-ENV = {**os.environ, "OMP_NUM_THREADS": "1", "CUDA_VISIBLE_DEVICES": "", "PYTHONWARNINGS": "ignore"}
 YAML = """
 Pendulum-v1:
   n_timesteps: 512
