@@ -87,8 +87,8 @@ def test_bare_install_imports_and_its_clis_name_the_extra(make_venv: MakeVenv, t
         [bin_ / "python", "-c", "import sb3_pfpn; from stable_baselines3 import PPO; PPO('PFPNMlpPolicy', 'Pendulum-v1')"],
         tmp_path,
     )
-    for command in ("sb3-pfpn-train", "sb3-pfpn-enjoy"):
-        result = _run([bin_ / command, "-h"], tmp_path, check=False)
+    for command in ("sb3-pfpn-train", "sb3-pfpn-enjoy", "python -m sb3_pfpn.zoo.records"):
+        result = _run(_cli(bin_, f"{command} -h"), tmp_path, check=False)
         assert result.returncode != 0
         assert "pip install 'sb3-pfpn[zoo]'" in result.stderr and "Traceback" not in result.stderr, result.stderr
 

@@ -19,34 +19,40 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
+import functools
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import yaml
+
+if TYPE_CHECKING:  # PyYAML comes with the zoo extra; importing this module does not need it
+    import yaml
 
 __all__ = ["find_runs", "main", "read_zoo_yaml", "zoo_record"]
 
 _ORDERED_DICT = "tag:yaml.org,2002:python/object/apply:collections.OrderedDict"
 
 
-class _ZooLoader(yaml.SafeLoader):
+@functools.cache
+def _zoo_loader() -> type[yaml.SafeLoader]:
     """A safe loader that also reads the ``OrderedDict`` the zoo dumps (and nothing else unsafe)."""
+    import yaml
 
+    class ZooLoader(yaml.SafeLoader):
+        pass
 
-def _ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict[str, Any]:
-    assert isinstance(node, yaml.SequenceNode)
-    pairs = loader.construct_sequence(node.value[0], deep=True) if node.value else []
-    return dict(pairs)
+    def ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict[str, Any]:
+        assert isinstance(node, yaml.SequenceNode)
+        pairs = loader.construct_sequence(node.value[0], deep=True) if node.value else []
+        return dict(pairs)
 
+    def python_name(loader: yaml.SafeLoader, suffix: str, node: yaml.Node) -> str:
+        return suffix  # ``!!python/name:torch.nn.modules.activation.ReLU ''`` -> its dotted name, not imported
 
-def _python_name(loader: yaml.SafeLoader, suffix: str, node: yaml.Node) -> str:
-    return suffix  # ``!!python/name:torch.nn.modules.activation.ReLU ''`` -> its dotted name, not imported
-
-
-_ZooLoader.add_constructor(_ORDERED_DICT, _ordered_dict)
-_ZooLoader.add_multi_constructor("tag:yaml.org,2002:python/name:", _python_name)
+    ZooLoader.add_constructor(_ORDERED_DICT, ordered_dict)
+    ZooLoader.add_multi_constructor("tag:yaml.org,2002:python/name:", python_name)
+    return ZooLoader
 
 
 def read_zoo_yaml(path: str | Path) -> dict[str, Any]:
@@ -59,8 +65,10 @@ def read_zoo_yaml(path: str | Path) -> dict[str, Any]:
     :return: its mapping
     :raises ValueError: when the file is not a YAML mapping (the message names the file)
     """
+    import yaml
+
     try:
-        data = yaml.load(Path(path).read_text(encoding="utf-8"), Loader=_ZooLoader)
+        data = yaml.load(Path(path).read_text(encoding="utf-8"), Loader=_zoo_loader())
     except yaml.YAMLError as err:
         raise ValueError(f"{path} is not a readable zoo YAML file ({err}); rerun the training or remove the run") from None
     if not isinstance(data, dict):
@@ -123,7 +131,8 @@ def zoo_record(run_dir: str | Path, label: str) -> dict[str, Any]:
         for t, r in zip(timesteps, results, strict=True)
     ]
     algo, env_id, seed = str(args["algo"]), str(args["env"]), int(args["seed"])
-    budget = int(args["n_timesteps"]) if args.get("n_timesteps", -1) > 0 else int(config.get("n_timesteps", 0))
+    budget = int(args["n_timesteps"]) if args.get("n_timesteps", -1) > 0 else int(config.get("n_timesteps", -1))
+    budget = budget if budget > 0 else int(curve[-1]["timesteps"])  # neither -n nor the entry: the last evaluation
     wall = _wall_seconds(run_dir)
     machine = machine_info()
     machine["date"] = dt.datetime.fromtimestamp(npz.stat().st_mtime, tz=dt.timezone.utc).isoformat(timespec="seconds")
@@ -173,6 +182,9 @@ def find_runs(folder: str | Path) -> list[Path]:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: append the records of zoo runs to a runner results file."""
+    from sb3_pfpn.zoo import require_zoo_extra
+
+    require_zoo_extra("python -m sb3_pfpn.zoo.records")
     parser = argparse.ArgumentParser(prog="python -m sb3_pfpn.zoo.records", description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", nargs="+", required=True, metavar="LABEL=FOLDER", help="a label and a zoo log folder")
     parser.add_argument("--results", required=True, help="JSONL results file (a run already in it is replaced)")
