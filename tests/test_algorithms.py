@@ -103,6 +103,34 @@ def test_sac_auto_entropy_tuning_runs_with_the_mixture() -> None:
     assert end != start and np.isfinite(end)
 
 
+@pytest.mark.parametrize("algo", [SAC, TQC, CrossQ])
+def test_action_log_prob_is_the_mixtures_draw_and_density(algo: type) -> None:
+    """The actor's fused particle-major pass gives what ``get_mixture(obs).rsample_and_log_prob`` gives:
+    the same draws from the same seed, the same values and the same gradients of every actor parameter."""
+    actor = make(algo, temperature=0.7).policy.actor
+    obs = th.as_tensor(OBS)
+
+    def run(fused_path: bool) -> tuple[th.Tensor, ...]:
+        th.manual_seed(3)
+        if fused_path:
+            action, log_prob = actor.action_log_prob(obs)
+        else:
+            action, log_prob = actor.get_mixture(obs).rsample_and_log_prob(temperature=actor.temperature)
+        params = [p for p in actor.parameters() if p.requires_grad]
+        coeff = th.linspace(-1.0, 1.0, action.numel()).view_as(action)
+        return action, log_prob, *th.autograd.grad((coeff * action).sum() + 0.3 * log_prob.sum(), params)
+
+    for ours, plain in zip(run(True), run(False), strict=True):
+        th.testing.assert_close(ours, plain, rtol=1e-5, atol=1e-6)
+    with th.no_grad():
+        th.manual_seed(4)
+        ours = actor.action_log_prob(obs)
+        th.manual_seed(4)
+        plain = actor.get_mixture(obs).rsample_and_log_prob()
+    for a, b in zip(ours, plain, strict=True):
+        th.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+
+
 def test_squashed_actor_stays_in_bounds_on_a_bullet_task() -> None:
     model = SAC("PFPNMlpPolicy", "HalfCheetahBulletEnv-v0", learning_starts=100, batch_size=32, buffer_size=1000, seed=0)
     model.learn(110)

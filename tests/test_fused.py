@@ -143,3 +143,97 @@ def test_straight_through_mode_matches_autograd(squash: bool) -> None:
     th.testing.assert_close(ours, plain, **TOL)
     for a, b in zip(grads(ours, (logits, loc)), grads(plain, (logits, loc)), strict=True):
         th.testing.assert_close(a, b, **TOL)
+
+
+# ----- SAC's one-pass draw and density (particle-major layout) ------------------------------------
+
+
+def plain_squashed_sample_log_prob(
+    logits: th.Tensor, loc: th.Tensor, log_scale: th.Tensor, temperature: float, u: th.Tensor, eps: th.Tensor
+) -> tuple[th.Tensor, th.Tensor]:
+    """The two-call formulation (straight-through draw, then the exact density) on the same noise."""
+    m, n = logits.shape[-2:]
+    # the noise is (n, m, B): back to (*batch, m, n)
+    u = u.permute(2, 1, 0).reshape(logits.shape)
+    eps = eps.permute(2, 1, 0).reshape(logits.shape)
+    scores = logits - (-u.log()).log()
+    k = scores.argmax(-1, keepdim=True)
+    x_all = loc + log_scale.exp() * eps
+    x = x_all.gather(-1, k).squeeze(-1)
+    action = th.tanh(x)
+    soft = (th.softmax(scores / temperature, -1) * th.tanh(x_all).detach()).sum(-1)
+    soft = soft - soft.detach()
+    action, x = action + soft, x + soft / (1 - action.detach() ** 2).clamp_min(1e-6)
+    log_det = 2 * (math.log(2) - x - th.nn.functional.softplus(-2 * x))
+    return action, (plain_log_prob(logits, loc, log_scale, x) - log_det).sum(-1)
+
+
+@pytest.mark.parametrize(("temperature", "batch"), [(1.0, (B,)), (0.5, (B,)), (1.0, (2, 4))])
+def test_squashed_sample_log_prob_matches_the_two_calls(temperature: float, batch: tuple[int, ...]) -> None:
+    logits, loc, log_scale, _ = leaves(seed=8)
+    logits = logits.detach()[: math.prod(batch)].reshape(*batch, M, N).requires_grad_(True)
+    noise = fused.particle_major_noise(math.prod(batch), M, N, th.float64)
+    ours = fused.squashed_sample_log_prob(logits, loc, log_scale, temperature, noise=noise)
+    plain = plain_squashed_sample_log_prob(logits, loc, log_scale, temperature, *noise)
+    assert ours[0].shape == (*batch, M) and ours[1].shape == batch
+    inputs = (logits, loc, log_scale)
+    for a, b in zip(ours, plain, strict=True):
+        th.testing.assert_close(a, b, **TOL)
+    # both outputs carry gradients (SAC: the action into the critic, the log-density into the loss)
+    out_ours = ours[0].sum(-1) + 0.7 * ours[1]
+    out_plain = plain[0].sum(-1) + 0.7 * plain[1]
+    for a, b in zip(grads(out_ours, inputs), grads(out_plain, inputs), strict=True):
+        th.testing.assert_close(a, b, **TOL)
+
+
+def test_squashed_sample_log_prob_draws_its_documented_noise() -> None:
+    logits, loc, log_scale, _ = leaves(seed=9)
+    th.manual_seed(4)
+    drawn = fused.squashed_sample_log_prob(logits, loc, log_scale)
+    th.manual_seed(4)
+    replayed = fused.squashed_sample_log_prob(logits, loc, log_scale, noise=fused.particle_major_noise(B, M, N, th.float64))
+    for a, b in zip(drawn, replayed, strict=True):
+        th.testing.assert_close(a, b, rtol=0, atol=0)
+
+
+def test_squashed_sample_log_prob_particle_gradients_pass_gradcheck() -> None:
+    """For fixed noise and logits the draw is a smooth function of the particles: true derivatives."""
+    logits, loc, log_scale, _ = leaves(seed=10)
+    noise = fused.particle_major_noise(B, M, N, th.float64)
+
+    def draw(loc: th.Tensor, log_scale: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        return fused.squashed_sample_log_prob(logits.detach().requires_grad_(True), loc, log_scale, noise=noise)
+
+    assert th.autograd.gradcheck(draw, (loc, log_scale))
+
+
+def test_squashed_sample_log_prob_backward_can_run_twice() -> None:
+    """No saved tensor is written in place: a retained graph gives the same gradients again."""
+    logits, loc, log_scale, _ = leaves(seed=12)
+    action, log_prob = fused.squashed_sample_log_prob(logits, loc, log_scale)
+    out = action.sum() + log_prob.sum()
+    first = th.autograd.grad(out, (logits, loc, log_scale), retain_graph=True)
+    second = th.autograd.grad(out, (logits, loc, log_scale))
+    for a, b in zip(first, second, strict=True):
+        th.testing.assert_close(a, b, rtol=0, atol=0)
+
+
+def test_squashed_sample_log_prob_rejects_state_dependent_particles() -> None:
+    logits, loc, log_scale, _ = leaves(state_dependent=True)
+    with pytest.raises(ValueError, match="state-independent"):
+        fused.squashed_sample_log_prob(logits, loc, log_scale)
+
+
+def test_squashed_sample_log_prob_nograd_is_the_mixtures_draw_and_density() -> None:
+    """The inverse-CDF draw of ``ParticleMixture.sample`` on the same uniforms, scored by ``log_prob``."""
+    from sb3_pfpn.common.mixture import ParticleMixture
+
+    logits, loc, log_scale, _ = (t.detach() for t in leaves(seed=13))
+    u, eps = th.rand(B, M, dtype=th.float64), th.randn(B, M, dtype=th.float64)
+    action, log_prob = fused.squashed_sample_log_prob_nograd(logits, loc, log_scale, noise=(u, eps))
+    k = th.searchsorted(th.softmax(logits, -1).cumsum(-1).contiguous(), u.unsqueeze(-1)).clamp_max(N - 1)
+    x = loc.expand(B, M, N).gather(-1, k).squeeze(-1) + log_scale.exp().expand(B, M, N).gather(-1, k).squeeze(-1) * eps
+    mixture = ParticleMixture(logits, loc, log_scale.exp(), squash=True)
+    th.testing.assert_close(action, th.tanh(x), **TOL)
+    th.testing.assert_close(log_prob, mixture.log_prob_from_pre_tanh(x), **TOL)
+    assert not action.requires_grad and not log_prob.requires_grad

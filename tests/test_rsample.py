@@ -158,3 +158,49 @@ def test_kl_is_the_same_for_squashed_mixtures() -> None:
     p, q = ParticleMixture(logits, loc, log_std.exp()), ParticleMixture(logits * 0.5, loc, log_std.exp())
     ps, qs = (ParticleMixture(d.logits, d.loc, d.scale, squash=True) for d in (p, q))
     th.testing.assert_close(kl_divergence(ps, qs), kl_divergence(p, q))
+
+
+def _both(dist: ParticleMixture, seed: int) -> tuple[tuple[th.Tensor, th.Tensor], tuple[th.Tensor, th.Tensor]]:
+    """``rsample_and_log_prob`` and the two calls it stands for, each after ``th.manual_seed(seed)``."""
+    th.manual_seed(seed)
+    fused_pair = dist.rsample_and_log_prob()
+    th.manual_seed(seed)
+    action, pre_tanh = dist.rsample_with_pre_tanh()
+    score = dist.log_prob_from_pre_tanh(pre_tanh) if dist.squash else dist.log_prob_pre_tanh(pre_tanh).sum(-1)
+    return fused_pair, (action, score)
+
+
+def test_rsample_and_log_prob_scores_its_draw_with_the_exact_density() -> None:
+    logits, loc, log_std = leaves(3)
+    dist = ParticleMixture(logits, loc, log_std.exp(), squash=True, log_scale=log_std)
+    th.manual_seed(2)
+    action, log_prob = dist.rsample_and_log_prob()
+    assert action.shape == (B, M) and log_prob.shape == (B,)
+    inside = (action.abs() < 0.999).all(-1)  # away from the atanh clamp
+    th.testing.assert_close(log_prob[inside], dist.log_prob(action)[inside].detach(), rtol=1e-8, atol=1e-8)
+    (action.sum() + log_prob.sum()).backward()
+    for t in (logits, loc, log_std):
+        assert t.grad is not None and th.isfinite(t.grad).all() and t.grad.abs().sum() > 0
+
+
+def test_rsample_and_log_prob_uses_the_two_calls_where_the_fused_pass_does_not_apply() -> None:
+    logits, loc, log_std = leaves(4)
+    unsquashed = ParticleMixture(logits, loc, log_std.exp())
+    state_dependent = ParticleMixture(logits, loc.expand(B, M, N), log_std.exp().expand(B, M, N), squash=True)
+    for dist in (unsquashed, state_dependent):
+        ours, plain = _both(dist, seed=6)
+        for a, b in zip(ours, plain, strict=True):
+            assert th.equal(a, b)
+
+
+def test_rsample_and_log_prob_without_gradients_is_one_pass_with_the_same_draw_as_sample() -> None:
+    """Under ``no_grad`` it draws as a large ``sample()`` (one uniform, then one normal per dimension)."""
+    logits, loc, log_std = (t.detach() for t in leaves(5))
+    logits = th.cat([logits, logits.flip(0)])  # 2 * 64 * 3 * 6 values: sample() gathers before drawing normals
+    dist = ParticleMixture(logits, loc, log_std.exp(), squash=True, log_scale=log_std)
+    th.manual_seed(8)
+    action, log_prob = dist.rsample_and_log_prob()
+    th.manual_seed(8)
+    sampled = dist.sample()
+    th.testing.assert_close(action, sampled, rtol=0, atol=1e-12)
+    th.testing.assert_close(log_prob, dist.log_prob_from_pre_tanh(th.atanh(sampled)), rtol=1e-8, atol=1e-8)

@@ -30,7 +30,18 @@ from typing import Any
 import torch as th
 from torch.autograd.function import FunctionCtx, once_differentiable
 
-__all__ = ["mixture_log_prob", "straight_through_mode", "straight_through_sample", "weight_entropy"]
+__all__ = [
+    "mixture_log_prob",
+    "particle_major",
+    "particle_major_noise",
+    "squashed_sample_log_prob",
+    "squashed_sample_log_prob_nograd",
+    "squashed_sample_log_prob_nograd_pm",
+    "squashed_sample_log_prob_pm",
+    "straight_through_mode",
+    "straight_through_sample",
+    "weight_entropy",
+]
 
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
@@ -230,3 +241,232 @@ def straight_through_mode(logits: th.Tensor, loc: th.Tensor, squash: bool) -> th
     :return: actions, ``(*batch, m)``
     """
     return _StraightThroughMode.apply(logits, loc, squash)
+
+
+# ----- SAC's actor path: one squashed draw and its log-density in a particle-major layout -------
+#
+# ``action_log_prob`` of a squashed (SAC-family) actor draws with the straight-through estimator and
+# scores the draw with the exact density. Done as two functions on ``(B, m, n)`` tensors it takes
+# ~150 tensor operations, a dozen of them reductions over the short particle axis (each several
+# times slower than an elementwise pass on the CPU) and many broadcasts of the ``(m, n)``
+# particles over a short inner axis (as slow). One function in the ``(n, m, B)`` layout shares the
+# intermediate values of the draw and the density, turns every particle reduction into
+# elementwise passes over contiguous ``(m, B)`` slabs and broadcasts the particles as scalars over
+# the batch axis: ~60 operations, each as fast as a plain elementwise pass.
+
+
+def particle_major(logits: th.Tensor) -> th.Tensor:
+    """``logits`` ``(*batch, m, n)`` as a contiguous ``(n, m, B)`` tensor (a differentiable copy).
+
+    :param logits: ``(*batch, m, n)``
+    :return: ``(n, m, B)`` with ``B = prod(batch)``
+    """
+    m, n = logits.shape[-2], logits.shape[-1]
+    return logits.reshape(-1, m, n).permute(2, 1, 0).contiguous()
+
+
+def particle_major_noise(
+    batch: int, m: int, n: int, dtype: th.dtype = th.float32, device: th.device | str = "cpu"
+) -> tuple[th.Tensor, th.Tensor]:
+    """The noise :func:`squashed_sample_log_prob` draws, in its order: uniforms, then normals, ``(n, m, B)`` each.
+
+    :param batch: flattened batch size ``B``
+    :param m: action dimensions
+    :param n: particles per dimension
+    :param dtype: floating dtype
+    :param device: device
+    :return: ``u`` (the Gumbel noise is ``-log(-log u)``) and ``eps`` (the particles' normal draws)
+    """
+    u = th.rand(n, m, batch, dtype=dtype, device=device)
+    eps = th.randn(n, m, batch, dtype=dtype, device=device)
+    return u, eps
+
+
+def _tanh_log_det(x: th.Tensor) -> th.Tensor:
+    """``log(1 - tanh(x)^2) = 2 (log 2 - x - softplus(-2x))``."""
+    return (x + th.nn.functional.softplus(-2.0 * x)).sub_(math.log(2.0)).mul_(-2.0)
+
+
+def _softmax0(x: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """``softmax`` over dim 0 (a new tensor) and ``logsumexp`` over dim 0 (kept)."""
+    top = x.amax(dim=0, keepdim=True)
+    e = (x - top).exp_()
+    total = e.sum(dim=0, keepdim=True)
+    return e.div_(total), total.log_().add_(top)
+
+
+def _particles(loc: th.Tensor, log_scale: th.Tensor, lt: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """``(m, n)`` particles as ``(n, m, 1)`` views, after checking they fit ``lt`` ``(n, m, B)``."""
+    n, m = lt.shape[0], lt.shape[1]
+    if lt.dim() != 3 or loc.shape != (m, n) or log_scale.shape != (m, n):
+        raise ValueError(
+            f"the fused SAC draw needs particle-major logits (n, m, B) and state-independent (m, n) particles; "
+            f"got logits {tuple(lt.shape)}, loc {tuple(loc.shape)}, log_scale {tuple(log_scale.shape)}"
+        )
+    return loc.t().unsqueeze(-1), log_scale.t().unsqueeze(-1)
+
+
+class _SquashedSampleLogProb(th.autograd.Function):
+    @staticmethod
+    def forward(
+        ctx: Any,
+        lt: th.Tensor,
+        loc: th.Tensor,
+        log_scale: th.Tensor,
+        temperature: float,
+        u: th.Tensor,
+        eps: th.Tensor,
+    ) -> tuple[th.Tensor, th.Tensor]:
+        m = lt.shape[1]
+        mu, lsd = _particles(loc, log_scale, lt)
+        sigma, inv_sigma = lsd.exp(), (-lsd).exp()
+        # the draw: Gumbel-max particle index, every particle sampled, the selected one forward
+        scores = lt - u.clamp_min(th.finfo(u.dtype).tiny).log_().neg_().log_()
+        top, k = scores.max(dim=0, keepdim=True)  # (1, m, B); T > 0 keeps the argmax
+        x_all = (eps * sigma).add_(mu)
+        f_all = x_all.tanh()
+        x = x_all.gather(0, k)
+        action = f_all.gather(0, k)
+        y = scores.sub_(top) if temperature == 1.0 else scores.sub_(top).div_(temperature)
+        y = y.exp_()
+        y.div_(y.sum(dim=0, keepdim=True))  # softmax((logits + g) / T)
+        centred = f_all.sub_((y * f_all).sum(dim=0, keepdim=True))  # f_k - sum_j y_j f_j
+        # the density of the draw: log sum_k w_k N(x; mu_k, sigma_k) - log(1 - tanh(x)^2)
+        z = (x - mu).mul_(inv_sigma)
+        r, lse_joint = _softmax0(th.addcmul(lt - lsd, z, z, value=-0.5))  # responsibilities
+        w, lse = _softmax0(lt)
+        log_p = lse_joint.sub_(lse).sub_(_tanh_log_det(x))
+        log_prob = log_p.sum(dim=1).view(-1) - m * _HALF_LOG_2PI
+        sigma_eps_k = eps.gather(0, k).mul_(sigma.expand_as(eps).gather(0, k))
+        ctx.save_for_backward(y, centred, k, sigma_eps_k, action, r, w, z, inv_sigma)
+        ctx.temperature = temperature
+        return action.squeeze(0).t(), log_prob
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx: Any, grad_action: th.Tensor, grad_log_prob: th.Tensor) -> tuple[th.Tensor | None, ...]:
+        y, centred, k, sigma_eps_k, action, r, w, z, inv_sigma = ctx.saved_tensors
+        ga = grad_action.t().unsqueeze(0)  # (1, m, B)
+        g = grad_log_prob.view(1, 1, -1)
+        # d log pi / d x: the mixture's -sum_k r_k z_k / sigma_k and the Jacobian's +2 tanh(x)
+        rz = r * z
+        rzs = rz * inv_sigma
+        gx = rzs.sum(dim=0, keepdim=True).neg_().add_(action, alpha=2.0).mul_(g)
+        slope = 1.0 - action * action
+        # x's logits gradient is that of atanh(a) (the soft part divided by 1 - a^2); the selected
+        # particle carries the action's and x's gradients
+        soft = (gx / slope.clamp_min(1e-6)).add_(ga)
+        if ctx.temperature != 1.0:
+            soft = soft / ctx.temperature
+        particle = th.addcmul(gx, ga, slope)
+        grad_lt = None
+        if ctx.needs_input_grad[0]:  # (no in-place writes into saved tensors: a retained graph may run this again)
+            grad_lt = (centred * y).mul_(soft).add_((r - w).mul_(g))  # + the density's d/d logits_k = r_k - w_k
+        grad_loc = grad_log_scale = None
+        if ctx.needs_input_grad[1]:  # d log p / d mu_k = r_k z_k / sigma_k (x fixed), plus the selected particle's
+            grad_loc = rzs.mul_(g).scatter_add_(0, k, particle).sum(dim=2).t()
+        if ctx.needs_input_grad[2]:  # d log p / d log sigma_k = r_k (z_k^2 - 1), plus sigma_k eps_k for the selected
+            gls = th.addcmul(r.neg(), rz, z).mul_(g).scatter_add_(0, k, particle.mul_(sigma_eps_k))
+            grad_log_scale = gls.sum(dim=2).t()
+        return grad_lt, grad_loc, grad_log_scale, None, None, None
+
+
+def squashed_sample_log_prob_pm(
+    lt: th.Tensor,
+    loc: th.Tensor,
+    log_scale: th.Tensor,
+    temperature: float = 1.0,
+    noise: tuple[th.Tensor, th.Tensor] | None = None,
+) -> tuple[th.Tensor, th.Tensor]:
+    """:func:`squashed_sample_log_prob` on particle-major logits ``(n, m, B)`` (``ParticleHead.particle_major_logits``).
+
+    :param lt: logits, ``(n, m, B)``
+    :param loc: pre-tanh particle means, ``(m, n)``
+    :param log_scale: particle log-stds, ``(m, n)``
+    :param temperature: Gumbel-softmax temperature, > 0
+    :param noise: ``(u, eps)`` to use instead of fresh draws, ``(n, m, B)`` each
+    :return: actions ``(B, m)`` and log-densities ``(B,)``
+    """
+    n, m, batch = lt.shape
+    if noise is None:
+        noise = particle_major_noise(batch, m, n, lt.dtype, lt.device)
+    return _SquashedSampleLogProb.apply(lt, loc, log_scale, temperature, *noise)
+
+
+def squashed_sample_log_prob(
+    logits: th.Tensor,
+    loc: th.Tensor,
+    log_scale: th.Tensor,
+    temperature: float = 1.0,
+    noise: tuple[th.Tensor, th.Tensor] | None = None,
+) -> tuple[th.Tensor, th.Tensor]:
+    """SAC's actor draw in one pass: the straight-through draw of a squashed mixture and its exact log-density.
+
+    The values and gradients of ``straight_through_sample(..., squash=True)`` followed by
+    ``mixture_log_prob`` at the pre-tanh draw minus the ``tanh`` log-Jacobian, summed over the
+    dimensions (``ParticleMixture.rsample_with_pre_tanh`` then ``log_prob_from_pre_tanh``), for
+    state-independent particles. The noise is drawn in the ``(n, m, B)`` layout
+    (:func:`particle_major_noise`), so the same seed gives other draws than those two functions.
+
+    :param logits: ``(*batch, m, n)``
+    :param loc: pre-tanh particle means, ``(m, n)``
+    :param log_scale: particle log-stds, ``(m, n)``
+    :param temperature: Gumbel-softmax temperature, > 0
+    :param noise: ``(u, eps)`` to use instead of fresh draws, ``(n, m, B)`` each (tests replay with it)
+    :return: actions in ``(-1, 1)``, ``(*batch, m)``, and their log-densities, ``(*batch,)``
+    """
+    batch, m = logits.shape[:-2], logits.shape[-2]
+    action, log_prob = squashed_sample_log_prob_pm(particle_major(logits), loc, log_scale, temperature, noise)
+    return action.reshape(*batch, m), log_prob.view(batch)
+
+
+@th.no_grad()
+def squashed_sample_log_prob_nograd_pm(
+    lt: th.Tensor, loc: th.Tensor, log_scale: th.Tensor, noise: tuple[th.Tensor, th.Tensor] | None = None
+) -> tuple[th.Tensor, th.Tensor]:
+    """:func:`squashed_sample_log_prob_nograd` on particle-major logits ``(n, m, B)``.
+
+    :param lt: logits, ``(n, m, B)``
+    :param loc: pre-tanh particle means, ``(m, n)``
+    :param log_scale: particle log-stds, ``(m, n)``
+    :param noise: ``(u, eps)`` to use instead of fresh draws, ``(B, m)`` each (drawn in that order)
+    :return: actions ``(B, m)`` and log-densities ``(B,)``
+    """
+    n, m, batch = lt.shape
+    mu, lsd = _particles(loc, log_scale, lt)
+    if noise is None:
+        u = th.rand(batch, m, dtype=lt.dtype, device=lt.device)
+        eps = th.randn(batch, m, dtype=lt.dtype, device=lt.device)
+    else:
+        u, eps = (t.reshape(batch, m) for t in noise)
+    l_top = lt.amax(dim=0, keepdim=True)
+    cdf = (lt - l_top).exp_().cumsum_(dim=0)
+    total = cdf[-1:]
+    # the first index whose cdf reaches u * total (searchsorted's left side); the clamp guards round-off
+    k = (cdf < u.t().mul(total)).sum(dim=0, keepdim=True).clamp_max_(n - 1)
+    x = (eps.t().unsqueeze(0) * lsd.exp().expand(lt.shape).gather(0, k)).add_(mu.expand(lt.shape).gather(0, k))
+    z = (x - mu).mul_((-lsd).exp())
+    _, lse_joint = _softmax0(th.addcmul(lt - lsd, z, z, value=-0.5))
+    log_p = lse_joint.sub_(total.log().add_(l_top)).sub_(_tanh_log_det(x))
+    return x.tanh().squeeze(0).t(), log_p.sum(dim=1).view(-1) - m * _HALF_LOG_2PI
+
+
+def squashed_sample_log_prob_nograd(
+    logits: th.Tensor, loc: th.Tensor, log_scale: th.Tensor, noise: tuple[th.Tensor, th.Tensor] | None = None
+) -> tuple[th.Tensor, th.Tensor]:
+    """A squashed draw and its exact log-density without gradients (SAC's critic target), in one pass.
+
+    The particle index is an inverse-CDF draw (one uniform per dimension, as a large
+    ``ParticleMixture.sample``), then one normal per dimension for the chosen particle; the
+    weights' normaliser is the CDF's last entry, so ``softmax`` is never formed.
+
+    :param logits: ``(*batch, m, n)``
+    :param loc: pre-tanh particle means, ``(m, n)``
+    :param log_scale: particle log-stds, ``(m, n)``
+    :param noise: ``(u, eps)`` to use instead of fresh draws, ``(*batch, m)`` each (drawn in that order)
+    :return: actions in ``(-1, 1)``, ``(*batch, m)``, and their log-densities, ``(*batch,)``
+    """
+    batch, m = logits.shape[:-2], logits.shape[-2]
+    with th.no_grad():
+        action, log_prob = squashed_sample_log_prob_nograd_pm(particle_major(logits), loc, log_scale, noise)
+    return action.reshape(*batch, m), log_prob.view(batch)

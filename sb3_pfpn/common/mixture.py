@@ -274,6 +274,33 @@ class ParticleMixture(Distribution):
         shape = th.Size(sample_shape) + self.logits.shape
         return fused.straight_through_sample(self.logits, self.loc, self.scale, shape, temperature, self.squash)
 
+    def rsample_and_log_prob(self, temperature: float = 1.0) -> tuple[th.Tensor, th.Tensor]:
+        """A reparameterised draw and its exact log-density (SAC's ``action_log_prob``).
+
+        The values and gradients of :meth:`rsample_with_pre_tanh` followed by
+        :meth:`log_prob_from_pre_tanh` (squashed) or :meth:`log_prob` (unsquashed). For squashed
+        mixtures with state-independent ``(m, n)`` particles both happen in one fused pass
+        (:func:`sb3_pfpn.common.fused.squashed_sample_log_prob`; without gradients
+        :func:`~sb3_pfpn.common.fused.squashed_sample_log_prob_nograd`), which draws its noise in
+        another order: the same seed gives other (equally distributed) draws than the two calls.
+
+        :param temperature: Gumbel-softmax temperature (> 0; the reference uses 1)
+        :return: actions ``(*batch, m)`` and log-densities ``(*batch,)``
+        """
+        if temperature <= 0:
+            raise ValueError(f"temperature must be > 0, got {temperature}")
+        shape = self.logits.shape[-2:]
+        if self.squash and self.loc.shape == shape and self.log_scale.shape == shape:
+            wants_grad = th.is_grad_enabled() and (
+                self.logits.requires_grad or self.loc.requires_grad or self.log_scale.requires_grad
+            )
+            if not wants_grad:
+                return fused.squashed_sample_log_prob_nograd(self.logits, self.loc, self.log_scale)
+            if self.logits.requires_grad:
+                return fused.squashed_sample_log_prob(self.logits, self.loc, self.log_scale, temperature)
+        action, x = self.rsample_with_pre_tanh(temperature=temperature)
+        return action, (self.log_prob_from_pre_tanh(x) if self.squash else self.log_prob_pre_tanh(x).sum(dim=-1))
+
     def rsample(self, sample_shape: _Shape = _EMPTY) -> th.Tensor:
         """Reparameterised actions at temperature 1, see :meth:`rsample_with_pre_tanh`."""
         return self.rsample_with_pre_tanh(sample_shape)[0]

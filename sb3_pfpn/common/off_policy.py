@@ -26,6 +26,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, create_
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
+from sb3_pfpn.common import fused
 from sb3_pfpn.common.checks import check_box_space
 from sb3_pfpn.common.distributions import PFPNDistribution
 from sb3_pfpn.common.mixture import ParticleMixture
@@ -109,9 +110,16 @@ class PFPNSquashedActorMixin(_ParticleActorMixin):
 
     def action_log_prob(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         """Reparameterised actions ``(B, m)`` and their exact log-densities ``(B,)``."""
-        mixture = self.get_mixture(obs)
-        actions, pre_tanh = mixture.rsample_with_pre_tanh(temperature=self.temperature)
-        return actions, mixture.log_prob_from_pre_tanh(pre_tanh)
+        features = self.extract_features(obs, self.features_extractor)  # type: ignore[attr-defined]
+        head = self.head
+        # SAC's two calls per update (the actor loss, the critic target): one fused pass each on
+        # particle-major logits; the same values and gradients as get_mixture(obs).rsample_and_log_prob
+        lt = head.particle_major_logits(self.latent_pi(features))
+        if not th.is_grad_enabled():
+            return fused.squashed_sample_log_prob_nograd_pm(lt, head.loc, head.log_std)
+        if lt.requires_grad:
+            return fused.squashed_sample_log_prob_pm(lt, head.loc, head.log_std, self.temperature)
+        return self.get_mixture(obs).rsample_and_log_prob(temperature=self.temperature)  # frozen logits layer
 
 
 class PFPNDeterministicActorMixin(_ParticleActorMixin):

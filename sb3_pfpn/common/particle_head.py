@@ -272,6 +272,20 @@ class ParticleHead(nn.Module):
         """
         return self.logits_net(latent).view(-1, self.action_dim, self.n_particles)
 
+    def particle_major_logits(self, latent: th.Tensor) -> th.Tensor:
+        """The logits of :meth:`forward` in the ``(n, m, B)`` layout of the fused SAC pass.
+
+        One ``addmm`` with the layer's rows reordered to particle-major (a copy of the small weight,
+        not of the ``(B, m, n)`` logits), so its output and gradient need no transposition.
+
+        :param latent: actor latent, ``(B, latent_dim)``
+        :return: logits, ``(n, m, B)``
+        """
+        m, n = self.action_dim, self.n_particles
+        weight = self.logits_net.weight.view(m, n, -1).transpose(0, 1).reshape(m * n, -1)
+        bias = self.logits_net.bias.view(m, n).t().reshape(m * n, 1)
+        return th.addmm(bias, weight, latent.t()).view(n, m, -1)
+
     @property
     def std(self) -> th.Tensor:
         """Particle stds, ``(m, n)``."""
