@@ -316,36 +316,44 @@ class _SquashedSampleLogProb(th.autograd.Function):
         temperature: float,
         u: th.Tensor,
         eps: th.Tensor,
+        owned: bool,
     ) -> tuple[th.Tensor, th.Tensor]:
         m = lt.shape[1]
         mu, lsd = _particles(loc, log_scale, lt)
         sigma, inv_sigma = lsd.exp(), (-lsd).exp()
-        # the draw: Gumbel-max particle index, every particle sampled, the selected one forward
-        scores = lt - u.clamp_min(th.finfo(u.dtype).tiny).log_().neg_().log_()
+        if not owned:  # the caller's noise stays as it was
+            u, eps = u.clone(), eps.clone()
+        # the draw: Gumbel-max particle index (g = -log(-log u); u = 0 gives g = -inf, never
+        # selected, the limit of the draw), every particle sampled, the selected one forward
+        scores = u.log_().neg_().log_().neg_().add_(lt)  # in u's buffer
         top, k = scores.max(dim=0, keepdim=True)  # (1, m, B); T > 0 keeps the argmax
-        x_all = (eps * sigma).add_(mu)
-        f_all = x_all.tanh()
+        sigma_eps_k = eps.gather(0, k).mul_(sigma.expand_as(eps).gather(0, k))
+        x_all = eps.mul_(sigma).add_(mu)  # in eps's buffer
         x = x_all.gather(0, k)
+        f_all = x_all.tanh_()
         action = f_all.gather(0, k)
-        y = scores.sub_(top) if temperature == 1.0 else scores.sub_(top).div_(temperature)
-        y = y.exp_()
-        y.div_(y.sum(dim=0, keepdim=True))  # softmax((logits + g) / T)
-        centred = f_all.sub_((y * f_all).sum(dim=0, keepdim=True))  # f_k - sum_j y_j f_j
+        e = scores.sub_(top) if temperature == 1.0 else scores.sub_(top).div_(temperature)
+        e = e.exp_()  # the soft weights y = e / sum(e) = softmax((logits + g) / T), never normalised here
+        inv_total = e.sum(dim=0, keepdim=True).reciprocal_()
+        centred = f_all.sub_((e * f_all).sum(dim=0, keepdim=True).mul_(inv_total))  # f_k - sum_j y_j f_j
         # the density of the draw: log sum_k w_k N(x; mu_k, sigma_k) - log(1 - tanh(x)^2)
         z = (x - mu).mul_(inv_sigma)
-        r, lse_joint = _softmax0(th.addcmul(lt - lsd, z, z, value=-0.5))  # responsibilities
+        r = th.addcmul(lt, z, z, value=-0.5).sub_(lsd)
+        r_top = r.amax(dim=0, keepdim=True)
+        r = r.sub_(r_top).exp_()
+        r_total = r.sum(dim=0, keepdim=True)
+        r.div_(r_total)  # responsibilities
         w, lse = _softmax0(lt)
-        log_p = lse_joint.sub_(lse).sub_(_tanh_log_det(x))
-        log_prob = log_p.sum(dim=1).view(-1) - m * _HALF_LOG_2PI
-        sigma_eps_k = eps.gather(0, k).mul_(sigma.expand_as(eps).gather(0, k))
-        ctx.save_for_backward(y, centred, k, sigma_eps_k, action, r, w, z, inv_sigma)
+        log_p = r_total.log_().add_(r_top).sub_(lse).sub_(_tanh_log_det(x))
+        log_prob = log_p.sum(dim=1).view(-1).sub_(m * _HALF_LOG_2PI)
+        ctx.save_for_backward(e, inv_total, centred, k, sigma_eps_k, action, r, w, z, inv_sigma)
         ctx.temperature = temperature
         return action.squeeze(0).t(), log_prob
 
     @staticmethod
     @once_differentiable
     def backward(ctx: Any, grad_action: th.Tensor, grad_log_prob: th.Tensor) -> tuple[th.Tensor | None, ...]:
-        y, centred, k, sigma_eps_k, action, r, w, z, inv_sigma = ctx.saved_tensors
+        e, inv_total, centred, k, sigma_eps_k, action, r, w, z, inv_sigma = ctx.saved_tensors
         ga = grad_action.t().unsqueeze(0)  # (1, m, B)
         g = grad_log_prob.view(1, 1, -1)
         # d log pi / d x: the mixture's -sum_k r_k z_k / sigma_k and the Jacobian's +2 tanh(x)
@@ -355,20 +363,20 @@ class _SquashedSampleLogProb(th.autograd.Function):
         slope = 1.0 - action * action
         # x's logits gradient is that of atanh(a) (the soft part divided by 1 - a^2); the selected
         # particle carries the action's and x's gradients
-        soft = (gx / slope.clamp_min(1e-6)).add_(ga)
+        soft = (gx / slope.clamp_min(1e-6)).add_(ga).mul_(inv_total)  # times 1 / sum(e): y = e / sum(e)
         if ctx.temperature != 1.0:
-            soft = soft / ctx.temperature
+            soft = soft.div_(ctx.temperature)
         particle = th.addcmul(gx, ga, slope)
         grad_lt = None
         if ctx.needs_input_grad[0]:  # (no in-place writes into saved tensors: a retained graph may run this again)
-            grad_lt = (centred * y).mul_(soft).add_((r - w).mul_(g))  # + the density's d/d logits_k = r_k - w_k
+            grad_lt = (centred * e).mul_(soft).add_((r - w).mul_(g))  # + the density's d/d logits_k = r_k - w_k
         grad_loc = grad_log_scale = None
         if ctx.needs_input_grad[1]:  # d log p / d mu_k = r_k z_k / sigma_k (x fixed), plus the selected particle's
             grad_loc = rzs.mul_(g).scatter_add_(0, k, particle).sum(dim=2).t()
         if ctx.needs_input_grad[2]:  # d log p / d log sigma_k = r_k (z_k^2 - 1), plus sigma_k eps_k for the selected
             gls = th.addcmul(r.neg(), rz, z).mul_(g).scatter_add_(0, k, particle.mul_(sigma_eps_k))
             grad_log_scale = gls.sum(dim=2).t()
-        return grad_lt, grad_loc, grad_log_scale, None, None, None
+        return grad_lt, grad_loc, grad_log_scale, None, None, None, None
 
 
 def squashed_sample_log_prob_pm(
@@ -388,9 +396,10 @@ def squashed_sample_log_prob_pm(
     :return: actions ``(B, m)`` and log-densities ``(B,)``
     """
     n, m, batch = lt.shape
+    owned = noise is None
     if noise is None:
         noise = particle_major_noise(batch, m, n, lt.dtype, lt.device)
-    return _SquashedSampleLogProb.apply(lt, loc, log_scale, temperature, *noise)
+    return _SquashedSampleLogProb.apply(lt, loc, log_scale, temperature, *noise, owned)
 
 
 def squashed_sample_log_prob(
