@@ -101,6 +101,8 @@ class BenchSettings:
     :param seed: seed of round 0 (round ``r`` uses ``seed + r``)
     :param block_steps: interleave the configs of a round in blocks of this many steps; None runs
         each config's timed steps in one call
+    :param flush_denormal: ``torch.set_flush_denormal(True)`` for the whole benchmark (x86: subnormal
+        floats count as zero); the default leaves torch's setting (off)
     """
 
     algo: str = "ppo"
@@ -111,6 +113,7 @@ class BenchSettings:
     predict_calls: int = 1000
     seed: int = 0
     block_steps: int | None = None
+    flush_denormal: bool = False
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
@@ -312,7 +315,8 @@ def markdown(
         f"- machine: {info['cpu_model']}, {info['cpu_count']} cores, {info['platform']}; torch.set_num_threads(1)",
         f"- versions: python {info['python']}, torch {info['torch']}, stable-baselines3 {info['stable_baselines3']}, "
         f"gymnasium {info['gymnasium']}, sb3_pfpn {info['sb3_pfpn']}",
-        f"- protocol: {protocol}; `predict()` median over {s.predict_calls} calls x {s.repeats} runs, one observation",
+        f"- protocol: {protocol}; `predict()` median over {s.predict_calls} calls x {s.repeats} runs, one observation"
+        + ("; `torch.set_flush_denormal(True)` (subnormal floats flushed to zero)" if s.flush_denormal else ""),
         f"- 1-min load average before the timed runs: {min(loads):.2f}-{max(loads):.2f} (about 1 = this process alone; "
         "more = other work shared the 2 cores; steps per CPU-s is less sensitive to that)",
         f"- {s.algo.upper()}: {ALGOS[s.algo][1]}, one env; policy: {ALGOS[s.algo][2]}, activation ReLU"
@@ -343,6 +347,19 @@ def bench_env(env_id: str, settings: BenchSettings, out_dir: str | Path, verbose
     :param verbose: print a line per run
     :return: the JSON document (``summary`` has the rows of :func:`summarize`)
     """
+    if not settings.flush_denormal:
+        return _bench_env(env_id, settings, out_dir, verbose)
+    if not th.set_flush_denormal(True):
+        raise RuntimeError(
+            "flush_denormal=True: this CPU does not support flushing subnormal floats (torch.set_flush_denormal)"
+        )
+    try:
+        return _bench_env(env_id, settings, out_dir, verbose)
+    finally:
+        th.set_flush_denormal(False)  # torch's default
+
+
+def _bench_env(env_id: str, settings: BenchSettings, out_dir: str | Path, verbose: bool) -> dict[str, Any]:
     from sb3_pfpn.benchmark.run import machine_info
 
     configs = make_configs(settings.particles)

@@ -39,6 +39,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--block-steps", type=int, default=None, help="interleave the configs of a round in learn() blocks of this many steps"
     )
+    parser.add_argument(
+        "--flush-denormal", action="store_true", help="torch.set_flush_denormal(True) for the benchmark (x86 CPUs)"
+    )
     parser.add_argument("--out-dir", default="benchmarks/results", help="where the JSON and markdown go")
     return parser.parse_args(argv)
 
@@ -55,6 +58,7 @@ def main(argv: list[str] | None = None) -> None:
         predict_calls=args.predict_calls,
         seed=args.seed,
         block_steps=args.block_steps,
+        flush_denormal=args.flush_denormal,
     )
     th.set_num_threads(1)
     for env_id in args.env:

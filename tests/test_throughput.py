@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch as th
 
 from sb3_pfpn.throughput import BenchSettings, make_configs, summarize
 
@@ -59,7 +60,7 @@ def test_summary_ratios_on_hand_numbers() -> None:
 def test_tiny_sac_benchmark_through_the_script(tmp_path: Path, block: int | None, monkeypatch: pytest.MonkeyPatch) -> None:
     argv = ["bench_throughput.py", "--algo", "sac", "--env", "Pendulum-v1", "--particles", "5", "--repeats", "2"]
     argv += ["--timesteps", "25", "--warmup", "205", "--predict-calls", "5", "--out-dir", str(tmp_path)]
-    argv += ["--block-steps", str(block)] if block else []
+    argv += ["--block-steps", str(block), "--flush-denormal"] if block else []
     monkeypatch.setattr(sys, "argv", argv)
     runpy.run_path(str(ROOT / "scripts" / "bench_throughput.py"), run_name="__main__")
     data = json.loads((tmp_path / "throughput_sac_Pendulum-v1.json").read_text())
@@ -72,3 +73,7 @@ def test_tiny_sac_benchmark_through_the_script(tmp_path: Path, block: int | None
     table = (tmp_path / "throughput_sac_Pendulum-v1.md").read_text()
     assert "| pfpn5 | 5 |" in table
     assert ("interleaved in `learn(10)` blocks" in table) == bool(block)
+    assert data["settings"]["flush_denormal"] == bool(block)
+    assert ("set_flush_denormal(True)" in table) == bool(block)
+    # the setting does not outlive the benchmark: 1e-40 is subnormal, kept when not flushed
+    assert th.tensor([1e-40]).mul(1.0).item() != 0.0
