@@ -23,7 +23,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 
-__all__ = ["CostConfig", "SyntheticEnv", "run_config", "sac_actor_call_times", "scaling_table"]
+__all__ = ["CostConfig", "SyntheticEnv", "run_config", "sac_actor_call_times", "sac_step_breakdown", "scaling_table"]
 
 
 class SyntheticEnv(gym.Env):
@@ -231,3 +231,110 @@ def sac_actor_call_times(
                     fn(p)
                 best[c][k] = min(best[c][k], (time.perf_counter() - start) / 5 * 1e6)
     return best
+
+
+class _Stopwatch:
+    """Accumulates the wall time of wrapped callables under a name."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
+
+    def wrap(self, name: str, fn: Any) -> Any:
+        self.seconds.setdefault(name, 0.0)
+
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            start = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.seconds[name] += time.perf_counter() - start
+
+        return timed
+
+
+class _TimedEnv(gym.Wrapper):
+    """Times ``step`` into a stopwatch (the simulator's share of a ``learn()`` step)."""
+
+    def __init__(self, env: gym.Env, watch: _Stopwatch) -> None:
+        super().__init__(env)
+        self._step = watch.wrap("env_step", env.step)
+
+    def step(self, action: Any) -> Any:
+        """The wrapped env's step, timed."""
+        return self._step(action)
+
+
+def sac_step_breakdown(
+    env_id: str = "HalfCheetahBulletEnv-v0",
+    n_particles: int = 10,
+    train_steps: int = 1500,
+    blocks: int = 20,
+    block_steps: int = 20,
+    seed: int = 0,
+) -> dict[str, dict[str, float]]:
+    """Where a SAC ``learn()`` step's time goes, Gaussian vs PFPN, interleaved in one process.
+
+    Both models get the throughput benchmark's SAC settings (:mod:`sb3_pfpn.throughput`) and learn
+    ``train_steps`` untimed steps; then ``blocks`` blocks of ``learn(block_steps)`` alternate between
+    them (order reversed every block) with timers around the env's ``step``, ``train()``, the
+    actor's ``action_log_prob`` (both calls of an update, forward only), the actor's and the
+    critic's optimizer steps and the replay-buffer sampling. ``train_rest`` is ``train()`` minus the
+    timed parts in it (backward passes, losses, Polyak update); ``collect_rest`` is the step minus
+    ``train()`` and the env (acting, buffer writes, callbacks). The timers cost a few µs per call.
+
+    :param env_id: gymnasium id (Bullet ids register themselves)
+    :param n_particles: PFPN particles per dimension
+    :param train_steps: untimed steps first (the states the timings are taken in)
+    :param blocks: timed blocks per model
+    :param block_steps: ``learn()`` steps per block
+    :param seed: both models' seed
+    :return: ``{"gaussian" | "pfpn<n>": {part: µs per step}}``, ``total`` included
+    """
+    from stable_baselines3 import SAC
+
+    import sb3_pfpn  # noqa: F401  (the PFPN aliases)
+    from sb3_pfpn.throughput import SAC_KWARGS, _make_env
+
+    for name, value in (("train_steps", train_steps), ("blocks", blocks), ("block_steps", block_steps)):
+        if value < 1:
+            raise ValueError(f"{name} must be >= 1, got {value}")
+    kwargs = {**SAC_KWARGS, "learning_starts": min(SAC_KWARGS["learning_starts"], train_steps - 1)}
+    models: dict[str, tuple[Any, _Stopwatch]] = {}
+    for name, policy, extra in (
+        ("gaussian", "MlpPolicy", {}),
+        (f"pfpn{n_particles}", "PFPNMlpPolicy", {"n_particles": n_particles}),
+    ):
+        watch = _Stopwatch()
+        policy_kwargs = {"net_arch": [256, 256], "activation_fn": th.nn.ReLU, **extra}
+        model = SAC(
+            policy, _TimedEnv(_make_env(env_id), watch), policy_kwargs=policy_kwargs, seed=seed, device="cpu", **kwargs
+        )
+        model.learn(train_steps)
+        actor = model.policy.actor
+        for obj, attr, part in (
+            (model, "train", "train"),
+            (actor, "action_log_prob", "action_log_prob"),
+            (actor.optimizer, "step", "actor_optimizer"),
+            (model.critic.optimizer, "step", "critic_optimizer"),
+            (model.replay_buffer, "sample", "buffer_sample"),
+        ):
+            setattr(obj, attr, watch.wrap(part, getattr(obj, attr)))  # on the instance: the class stays
+        watch.seconds = dict.fromkeys(watch.seconds, 0.0)  # the untimed steps do not count
+        watch.seconds["total"] = 0.0
+        models[name] = (model, watch)
+    names = list(models)
+    for block in range(blocks):
+        for name in names if block % 2 == 0 else names[::-1]:
+            model, watch = models[name]
+            start = time.perf_counter()
+            model.learn(block_steps, reset_num_timesteps=False)
+            watch.seconds["total"] += time.perf_counter() - start
+    steps = blocks * block_steps
+    out: dict[str, dict[str, float]] = {}
+    for name, (_, watch) in models.items():
+        us = {part: seconds / steps * 1e6 for part, seconds in watch.seconds.items()}
+        inside = sum(us[p] for p in ("action_log_prob", "actor_optimizer", "critic_optimizer", "buffer_sample"))
+        us["train_rest"] = us["train"] - inside
+        us["collect_rest"] = us["total"] - us["train"] - us["env_step"]
+        out[name] = us
+    return out

@@ -3,9 +3,14 @@ what the table needs."""
 
 from __future__ import annotations
 
+import runpy
+import sys
+from pathlib import Path
+
+import pytest
 from gymnasium.utils.env_checker import check_env
 
-from sb3_pfpn.costs import CostConfig, SyntheticEnv, run_config, sac_actor_call_times
+from sb3_pfpn.costs import CostConfig, SyntheticEnv, run_config, sac_actor_call_times, sac_step_breakdown
 
 
 def test_synthetic_env_is_valid() -> None:
@@ -44,3 +49,37 @@ def test_sac_actor_call_times_reports_every_call_of_both_policies() -> None:
     assert set(best) == {"grad", "nograd", "adam"}
     for row in best.values():
         assert set(row) == {"gaussian", "pfpn4"} and all(0 < v < 1e6 for v in row.values())
+
+
+def test_sac_step_breakdown_times_every_part_of_real_sac_steps(capsys: pytest.CaptureFixture[str]) -> None:
+    """A tiny real run (SAC on Pendulum-v1) through the script: every part timed, the parts add up."""
+    parts = sac_step_breakdown("Pendulum-v1", n_particles=4, train_steps=30, blocks=2, block_steps=5)
+    assert list(parts) == ["gaussian", "pfpn4"]
+    for us in parts.values():
+        assert all(us[p] > 0 for p in ("total", "train", "action_log_prob", "actor_optimizer", "env_step"))
+        inside = us["action_log_prob"] + us["actor_optimizer"] + us["critic_optimizer"] + us["buffer_sample"]
+        assert us["train_rest"] == pytest.approx(us["train"] - inside)
+        assert us["train"] + us["env_step"] < us["total"]
+    with pytest.raises(ValueError, match="blocks must be >= 1"):
+        sac_step_breakdown("Pendulum-v1", blocks=0)
+    script = Path(__file__).resolve().parents[1] / "scripts" / "profile_sac_step.py"
+    argv = [
+        str(script),
+        "--env",
+        "Pendulum-v1",
+        "--particles",
+        "3",
+        "--train-steps",
+        "30",
+        "--blocks",
+        "2",
+        "--block-steps",
+        "5",
+    ]
+    old, sys.argv = sys.argv, argv
+    try:
+        runpy.run_path(str(script), run_name="__main__")
+    finally:
+        sys.argv = old
+    table = capsys.readouterr().out
+    assert "| action_log_prob |" in table and "pfpn3 µs/step" in table
