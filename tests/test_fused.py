@@ -152,7 +152,6 @@ def plain_squashed_sample_log_prob(
     logits: th.Tensor, loc: th.Tensor, log_scale: th.Tensor, temperature: float, u: th.Tensor, eps: th.Tensor
 ) -> tuple[th.Tensor, th.Tensor]:
     """The two-call formulation (straight-through draw, then the exact density) on the same noise."""
-    m, n = logits.shape[-2:]
     # the noise is (n, m, B): back to (*batch, m, n)
     u = u.permute(2, 1, 0).reshape(logits.shape)
     eps = eps.permute(2, 1, 0).reshape(logits.shape)
