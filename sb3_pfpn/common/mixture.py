@@ -280,8 +280,8 @@ class ParticleMixture(Distribution):
         The values and gradients of :meth:`rsample_with_pre_tanh` followed by
         :meth:`log_prob_from_pre_tanh` (squashed) or :meth:`log_prob` (unsquashed). For squashed
         mixtures with state-independent ``(m, n)`` particles both happen in one fused pass
-        (:func:`sb3_pfpn.common.fused.squashed_sample_log_prob`; without gradients
-        :func:`~sb3_pfpn.common.fused.squashed_sample_log_prob_nograd`), which draws its noise in
+        (``sb3_pfpn.common.fused.squashed_sample_log_prob``; without gradients
+        ``squashed_sample_log_prob_nograd``), which draws its noise in
         another order: the same seed gives other (equally distributed) draws than the two calls.
 
         :param temperature: Gumbel-softmax temperature (> 0; the reference uses 1)
