@@ -10,6 +10,7 @@ all of them alike. ``scripts/bench_scaling.py`` is the command line.
 
 from __future__ import annotations
 
+import functools
 import multiprocessing as mp
 import os
 import resource
@@ -290,25 +291,18 @@ def sac_step_breakdown(
     :param seed: both models' seed
     :return: ``{"gaussian" | "pfpn<n>": {part: µs per step}}``, ``total`` included
     """
-    from stable_baselines3 import SAC
-
-    import sb3_pfpn  # noqa: F401  (the PFPN aliases)
-    from sb3_pfpn.throughput import SAC_KWARGS, _make_env
+    from sb3_pfpn.throughput import SAC_KWARGS, build_model, make_configs
 
     for name, value in (("train_steps", train_steps), ("blocks", blocks), ("block_steps", block_steps)):
         if value < 1:
             raise ValueError(f"{name} must be >= 1, got {value}")
-    kwargs = {**SAC_KWARGS, "learning_starts": min(SAC_KWARGS["learning_starts"], train_steps - 1)}
+    overrides = {"learning_starts": min(SAC_KWARGS["learning_starts"], train_steps - 1)}
     models: dict[str, tuple[Any, _Stopwatch]] = {}
-    for name, policy, extra in (
-        ("gaussian", "MlpPolicy", {}),
-        (f"pfpn{n_particles}", "PFPNMlpPolicy", {"n_particles": n_particles}),
-    ):
+    for config in make_configs([n_particles]):
         watch = _Stopwatch()
-        policy_kwargs = {"net_arch": [256, 256], "activation_fn": th.nn.ReLU, **extra}
-        model = SAC(
-            policy, _TimedEnv(_make_env(env_id), watch), policy_kwargs=policy_kwargs, seed=seed, device="cpu", **kwargs
-        )
+        wrap = functools.partial(_TimedEnv, watch=watch)
+        built, _ = build_model("sac", env_id, config, seed, wrap=wrap, overrides=overrides)
+        model: Any = built  # a SAC: its critic, replay buffer and actor optimizer get timers
         model.learn(train_steps)
         actor = model.policy.actor
         for obj, attr, part in (
@@ -321,7 +315,7 @@ def sac_step_breakdown(
             setattr(obj, attr, watch.wrap(part, getattr(obj, attr)))  # on the instance: the class stays
         watch.seconds = dict.fromkeys(watch.seconds, 0.0)  # the untimed steps do not count
         watch.seconds["total"] = 0.0
-        models[name] = (model, watch)
+        models[config.name] = (model, watch)
     names = list(models)
     for block in range(blocks):
         for name in names if block % 2 == 0 else names[::-1]:

@@ -27,6 +27,7 @@ import json
 import os
 import statistics
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,7 +46,9 @@ __all__ = [
     "BenchSettings",
     "Config",
     "bench_env",
+    "build_model",
     "make_configs",
+    "make_env",
     "markdown",
     "run_once",
     "run_round_interleaved",
@@ -146,16 +149,34 @@ def predict_latency_us(model: BaseAlgorithm, obs: np.ndarray, calls: int, determ
     return times
 
 
-def _make_env(env_id: str) -> gym.Env:
+def make_env(env_id: str) -> gym.Env:
+    """``gym.make(env_id)``, registering the PyBullet envs first for a Bullet id."""
     if "Bullet" in env_id:
         import pybullet_envs_gymnasium  # noqa: F401  (registers the Bullet envs)
     return gym.make(env_id)
 
 
-def build_model(algo: str, env_id: str, config: Config, seed: int) -> tuple[BaseAlgorithm, gym.Env]:
-    """A fresh model of ``config`` on a new ``env_id`` env, with the benchmark's settings (:data:`ALGOS`)."""
-    env = _make_env(env_id)
+def build_model(
+    algo: str,
+    env_id: str,
+    config: Config,
+    seed: int,
+    wrap: Callable[[gym.Env], gym.Env] | None = None,
+    overrides: dict[str, Any] | None = None,
+) -> tuple[BaseAlgorithm, gym.Env]:
+    """A fresh model of ``config`` on a new ``env_id`` env, with the benchmark's settings (:data:`ALGOS`).
+
+    :param algo: a key of :data:`ALGOS`
+    :param env_id: gymnasium id
+    :param config: the policy
+    :param seed: the model's seed
+    :param wrap: applied to the env before the model gets it (e.g. a timing wrapper)
+    :param overrides: algorithm arguments that replace the benchmark's (e.g. ``learning_starts``)
+    :return: the model and its env
+    """
+    env = make_env(env_id) if wrap is None else wrap(make_env(env_id))
     algo_class, algo_kwargs, net_kwargs = ALGOS[algo]
+    algo_kwargs = {**algo_kwargs, **(overrides or {})}
     policy_kwargs = dict(net_kwargs, activation_fn=th.nn.ReLU, **config.policy_kwargs)
     extra: dict[str, Any] = {}
     if algo == "td3":

@@ -40,18 +40,29 @@ __all__ = [
     "squashed_sample_log_prob_pm",
     "straight_through_mode",
     "straight_through_sample",
+    "tanh_log_det_jacobian",
     "weight_entropy",
 ]
 
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+_LOG_2 = math.log(2.0)
 
 
-def _softmax_parts(x: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-    """``softmax(x)`` over the last axis and ``logsumexp(x)`` with a kept last axis, from one ``exp``."""
-    shift = x.amax(dim=-1, keepdim=True)
-    e = (x - shift).exp()
-    total = e.sum(dim=-1, keepdim=True)
-    return e / total, total.log() + shift
+def _softmax_parts(x: th.Tensor, dim: int = -1) -> tuple[th.Tensor, th.Tensor]:
+    """``softmax(x)`` over ``dim`` (a new tensor) and ``logsumexp(x)`` with ``dim`` kept, from one ``exp``."""
+    shift = x.amax(dim=dim, keepdim=True)
+    e = (x - shift).exp_()
+    total = e.sum(dim=dim, keepdim=True)
+    return e.div_(total), total.log_().add_(shift)
+
+
+def tanh_log_det_jacobian(x: th.Tensor) -> th.Tensor:
+    """``log(1 - tanh(x)^2)`` in the stable form ``2 (log 2 - x - softplus(-2x))``.
+
+    :param x: pre-tanh values, any shape
+    :return: the log-Jacobian of ``tanh`` at ``x``, same shape
+    """
+    return 2.0 * (_LOG_2 - x - th.nn.functional.softplus(-2.0 * x))
 
 
 def _reduce_to(grad: th.Tensor, like: th.Tensor) -> th.Tensor:
@@ -282,19 +293,6 @@ def particle_major_noise(
     return u, eps
 
 
-def _tanh_log_det(x: th.Tensor) -> th.Tensor:
-    """``log(1 - tanh(x)^2) = 2 (log 2 - x - softplus(-2x))``."""
-    return (x + th.nn.functional.softplus(-2.0 * x)).sub_(math.log(2.0)).mul_(-2.0)
-
-
-def _softmax0(x: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-    """``softmax`` over dim 0 (a new tensor) and ``logsumexp`` over dim 0 (kept)."""
-    top = x.amax(dim=0, keepdim=True)
-    e = (x - top).exp_()
-    total = e.sum(dim=0, keepdim=True)
-    return e.div_(total), total.log_().add_(top)
-
-
 def _particles(loc: th.Tensor, log_scale: th.Tensor, lt: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
     """``(m, n)`` particles as ``(n, m, 1)`` views, after checking they fit ``lt`` ``(n, m, B)``."""
     n, m = lt.shape[0], lt.shape[1]
@@ -343,8 +341,8 @@ class _SquashedSampleLogProb(th.autograd.Function):
         r = r.sub_(r_top).exp_()
         r_total = r.sum(dim=0, keepdim=True)
         r.div_(r_total)  # responsibilities
-        w, lse = _softmax0(lt)
-        log_p = r_total.log_().add_(r_top).sub_(lse).sub_(_tanh_log_det(x))
+        w, lse = _softmax_parts(lt, dim=0)
+        log_p = r_total.log_().add_(r_top).sub_(lse).sub_(tanh_log_det_jacobian(x))
         log_prob = log_p.sum(dim=1).view(-1).sub_(m * _HALF_LOG_2PI)
         ctx.save_for_backward(e, inv_total, centred, k, sigma_eps_k, action, r, w, z, inv_sigma)
         ctx.temperature = temperature
@@ -455,8 +453,8 @@ def squashed_sample_log_prob_nograd_pm(
     k = (cdf < u.t().mul(total)).sum(dim=0, keepdim=True).clamp_max_(n - 1)
     x = (eps.t().unsqueeze(0) * lsd.exp().expand(lt.shape).gather(0, k)).add_(mu.expand(lt.shape).gather(0, k))
     z = (x - mu).mul_((-lsd).exp())
-    _, lse_joint = _softmax0(th.addcmul(lt - lsd, z, z, value=-0.5))
-    log_p = lse_joint.sub_(total.log().add_(l_top)).sub_(_tanh_log_det(x))
+    _, lse_joint = _softmax_parts(th.addcmul(lt - lsd, z, z, value=-0.5), dim=0)
+    log_p = lse_joint.sub_(total.log().add_(l_top)).sub_(tanh_log_det_jacobian(x))
     return x.tanh().squeeze(0).t(), log_p.sum(dim=1).view(-1) - m * _HALF_LOG_2PI
 
 
@@ -476,6 +474,5 @@ def squashed_sample_log_prob_nograd(
     :return: actions in ``(-1, 1)``, ``(*batch, m)``, and their log-densities, ``(*batch,)``
     """
     batch, m = logits.shape[:-2], logits.shape[-2]
-    with th.no_grad():
-        action, log_prob = squashed_sample_log_prob_nograd_pm(particle_major(logits), loc, log_scale, noise)
+    action, log_prob = squashed_sample_log_prob_nograd_pm(particle_major(logits.detach()), loc, log_scale, noise)
     return action.reshape(*batch, m), log_prob.view(batch)

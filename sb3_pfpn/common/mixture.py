@@ -24,10 +24,10 @@ import torch.nn.functional as F
 from torch.distributions import Distribution, constraints, register_kl
 
 from sb3_pfpn.common import fused
+from sb3_pfpn.common.fused import tanh_log_det_jacobian
 
 __all__ = ["ParticleMixture", "kl_particle_mixtures", "log_softmax", "softmax", "tanh_log_det_jacobian"]
 
-_LOG_2 = math.log(2.0)
 _EMPTY = th.Size()
 #: What torch's ``Distribution`` methods accept as a shape.
 _Shape = th.Size | list[int] | tuple[int, ...]
@@ -65,15 +65,6 @@ def softmax(x: th.Tensor) -> th.Tensor:
         return F.softmax(x, dim=-1)
     e = (x - x.detach().amax(dim=-1, keepdim=True)).exp()
     return e / e.sum(dim=-1, keepdim=True)
-
-
-def tanh_log_det_jacobian(x: th.Tensor) -> th.Tensor:
-    """``log(1 - tanh(x)^2)`` in the stable form ``2 (log 2 - x - softplus(-2x))``.
-
-    :param x: pre-tanh values, any shape
-    :return: the log-Jacobian of ``tanh`` at ``x``, same shape
-    """
-    return 2.0 * (_LOG_2 - x - F.softplus(-2.0 * x))
 
 
 class ParticleMixture(Distribution):
