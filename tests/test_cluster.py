@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 import signal
 import socket
 import subprocess
@@ -40,8 +41,15 @@ def _free_port() -> int:
 def cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, str]]:
     """A one-node Ray cluster started as a user would (``ray start --head``), stopped at the end."""
     port = _free_port()
-    env = dict(os.environ, RAY_AUTH_MODE="token", OMP_NUM_THREADS="1")  # an explicit address needs the mode set
-    log = tmp_path_factory.mktemp("ray") / "head.log"
+    home = tmp_path_factory.mktemp("ray")
+    # Token authentication, as Ray documents it for a cluster: the token is made before `ray start --head`
+    # (Ray >= 2.61 no longer makes one there) and every process that joins reads the same one. An explicit
+    # address needs the mode set. The file is the test's own, so a user's ~/.ray/auth_token is left alone.
+    token = home / "auth_token"
+    token.write_text(secrets.token_hex(32), encoding="utf-8")
+    auth = {"RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN_PATH": str(token), "OMP_NUM_THREADS": "1"}
+    env = dict(os.environ, **auth)
+    log = home / "head.log"
     ray_cli = str(Path(sys.executable).parent / "ray")
     command = [ray_cli, "start", "--head", f"--port={port}", "--num-cpus=2", "--include-dashboard=false"]
     command += ["--disable-usage-stats", "--block"]
@@ -52,7 +60,7 @@ def cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, str]
         assert head.poll() is None, log.read_text()
         time.sleep(0.5)
     assert "Ray runtime started" in log.read_text(), log.read_text()
-    yield {"address": f"127.0.0.1:{port}", "head": str(head.pid), "RAY_AUTH_MODE": "token", "OMP_NUM_THREADS": "1"}
+    yield {"address": f"127.0.0.1:{port}", "head": str(head.pid), **auth}
     head.send_signal(signal.SIGTERM)  # `ray start --block` stops the processes it started
     head.wait(timeout=60)
 
