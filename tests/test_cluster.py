@@ -153,9 +153,19 @@ def test_driver_stopped_halfway_resumes_without_duplicates(cluster: dict[str, st
     deadline = time.monotonic() + 180
     while not load_records(results) and time.monotonic() < deadline and driver.poll() is None:
         time.sleep(0.2)
-    driver.send_signal(signal.SIGINT)  # Ctrl-C
+    # Ctrl-C, pressed again every 2 s until the driver stops, as a user would: once in CI (Ray 2.61) a
+    # single SIGINT sent right after a record was written was lost and the run went on to the end
+    # (not reproduced here in 5 runs; the cause is not known).
+    presses = 0
+    while driver.poll() is None and presses < 10:
+        driver.send_signal(signal.SIGINT)
+        presses += 1
+        try:
+            driver.wait(timeout=2)
+        except subprocess.TimeoutExpired:
+            pass
     out, err = driver.communicate(timeout=120)
-    assert driver.returncode != 0, out + err
+    assert driver.returncode != 0, f"{presses} Ctrl-C\n" + out + err
     done = len(_keys(results))
     assert 1 <= done < 6, out + err
     again = _cli("run", *grid, cwd=tmp_path, env=env)
