@@ -6,6 +6,7 @@ seconds here); ``make test-cluster`` runs them, and so does ``.ci/run``.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import secrets
@@ -160,10 +161,8 @@ def test_driver_stopped_halfway_resumes_without_duplicates(cluster: dict[str, st
     while driver.poll() is None and presses < 10:
         driver.send_signal(signal.SIGINT)
         presses += 1
-        try:
+        with contextlib.suppress(subprocess.TimeoutExpired):
             driver.wait(timeout=2)
-        except subprocess.TimeoutExpired:
-            pass
     out, err = driver.communicate(timeout=120)
     assert driver.returncode != 0, f"{presses} Ctrl-C\n" + out + err
     done = len(_keys(results))
