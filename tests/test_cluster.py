@@ -6,7 +6,6 @@ seconds here); ``make test-cluster`` runs them, and so does ``.ci/run``.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import secrets
@@ -78,6 +77,16 @@ def _cli(*args: str, cwd: Path, env: dict[str, str]) -> subprocess.CompletedProc
     )
 
 
+def _interruptible() -> None:
+    """In the driver's process before ``exec``: SIGINT back to its default, as in a terminal.
+
+    A shell runs background jobs (``make test-cluster &``, ``nohup``, many CI runners) with SIGINT
+    ignored, their children inherit that, and Python then leaves Ctrl-C ignored; the driver's
+    reaction to Ctrl-C could not be tested there.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _driver(*args: str, cwd: Path, env: dict[str, str]) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-m", "sb3_pfpn.benchmark", *args],
@@ -86,6 +95,7 @@ def _driver(*args: str, cwd: Path, env: dict[str, str]) -> subprocess.Popen:
         text=True,
         cwd=cwd,
         env=dict(os.environ, **env),
+        preexec_fn=_interruptible,
     )
 
 
@@ -154,17 +164,9 @@ def test_driver_stopped_halfway_resumes_without_duplicates(cluster: dict[str, st
     deadline = time.monotonic() + 180
     while not load_records(results) and time.monotonic() < deadline and driver.poll() is None:
         time.sleep(0.2)
-    # Ctrl-C, pressed again every 2 s until the driver stops, as a user would: once in CI (Ray 2.61) a
-    # single SIGINT sent right after a record was written was lost and the run went on to the end
-    # (not reproduced here in 5 runs; the cause is not known).
-    presses = 0
-    while driver.poll() is None and presses < 10:
-        driver.send_signal(signal.SIGINT)
-        presses += 1
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            driver.wait(timeout=2)
+    driver.send_signal(signal.SIGINT)  # Ctrl-C
     out, err = driver.communicate(timeout=120)
-    assert driver.returncode != 0, f"{presses} Ctrl-C\n" + out + err
+    assert driver.returncode != 0, out + err
     done = len(_keys(results))
     assert 1 <= done < 6, out + err
     again = _cli("run", *grid, cwd=tmp_path, env=env)
