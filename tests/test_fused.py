@@ -46,6 +46,24 @@ def test_log_prob_matches_autograd(state_dependent: bool) -> None:
     assert th.autograd.gradcheck(fused.mixture_log_prob, inputs)
 
 
+@pytest.mark.parametrize("state_dependent", [False, True])
+def test_log_prob_and_entropy_match_autograd(state_dependent: bool) -> None:
+    """Both outputs of the one-softmax pass, each with its own upstream gradient, and their sum."""
+    inputs = leaves(state_dependent, seed=4)
+    log_prob, entropy = fused.mixture_log_prob_and_entropy(*inputs)
+    log_w = th.log_softmax(inputs[0], -1)
+    plain_entropy = -(log_w.exp() * log_w).sum(-1)
+    plain = plain_log_prob(*inputs)
+    th.testing.assert_close(log_prob, plain, **TOL)
+    th.testing.assert_close(entropy, plain_entropy, **TOL)
+    coeff = th.randn(B, M, generator=th.Generator().manual_seed(5), dtype=th.float64)
+    ours = th.autograd.grad((coeff * log_prob).sum() - 0.3 * entropy.sum(), inputs)
+    ref = th.autograd.grad((coeff * plain).sum() - 0.3 * plain_entropy.sum(), inputs)
+    for a, b in zip(ours, ref, strict=True):
+        th.testing.assert_close(a, b, **TOL)
+    assert th.autograd.gradcheck(fused.mixture_log_prob_and_entropy, inputs)
+
+
 def test_log_prob_of_a_sample_batch_reduces_broadcast_gradients() -> None:
     """Scoring (S, B, m) points under a (B, m, n) mixture: gradients keep each input's shape."""
     logits, loc, log_scale, _ = leaves(seed=7)

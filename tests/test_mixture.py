@@ -167,3 +167,81 @@ def test_acting_log_prob_path_matches_the_gradient_path(squash: bool) -> None:
         without = ParticleMixture(logits, loc, log_scale.exp(), squash=squash, log_scale=log_scale).log_prob(x)
     assert not without.requires_grad
     th.testing.assert_close(without, with_grad.detach(), rtol=1e-5, atol=1e-4)
+
+
+def _torch_mixture(logits: th.Tensor, loc: th.Tensor, scale: th.Tensor) -> Independent:
+    components = Normal(loc.expand(logits.shape), scale.expand(logits.shape))
+    return Independent(MixtureSameFamily(Categorical(logits=logits), components), 1)
+
+
+@pytest.mark.parametrize("mode", [th.no_grad, th.inference_mode])
+def test_draw_without_gradients_is_scored_when_drawn(mode: type) -> None:
+    """SB3's forward samples, then scores the sample: the score comes from the draw's pass, is exact,
+    and is not reused for another tensor or for the sample after an in-place change."""
+    logits, loc, scale = random_params(32, 4, 6, seed=5)
+    with mode():
+        mixture = ParticleMixture(logits, loc, scale)
+        action = mixture.sample_scored()
+        scored = mixture.log_prob(action)
+        assert mixture.log_prob(action) is scored
+        th.testing.assert_close(scored, _torch_mixture(logits, loc, scale).log_prob(action))
+        other = action.clone()
+        assert mixture.log_prob(other) is not scored
+        th.testing.assert_close(mixture.log_prob(other), scored)
+    if mode is th.no_grad:  # inference tensors cannot change in place
+        with th.no_grad():
+            action.add_(0.5)
+            moved = mixture.log_prob(action)
+        th.testing.assert_close(moved, _torch_mixture(logits, loc, scale).log_prob(action))
+        assert not th.allclose(moved, scored)
+
+
+def test_draw_with_gradients_enabled_is_scored_with_gradients() -> None:
+    logits, loc, scale = random_params(8, 3, 5, seed=6)
+    logits.requires_grad_()
+    mixture = ParticleMixture(logits, loc, scale)
+    action = mixture.sample_scored()
+    log_prob = mixture.log_prob(action)
+    assert mixture._scored is None and log_prob.requires_grad and not action.requires_grad
+    th.testing.assert_close(log_prob, _torch_mixture(logits, loc, scale).log_prob(action))
+
+
+def test_small_and_large_draws_give_the_same_values_for_one_seed(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Acting-size draws broadcast one normal over the particles, replay-size draws gather first:
+    the same uniforms and normals, so the same values (``sample``, ``sample_pre_tanh`` and
+    ``sample_scored`` alike)."""
+    logits, loc, scale = random_params(16, 3, 5, seed=7)
+    mixture = ParticleMixture(logits, loc, scale)
+    draws = []
+    for threshold in (10**9, 0):  # every draw small, every draw large
+        monkeypatch.setattr(mixture_module, "_GATHER_FIRST_NUMEL", threshold)
+        for fn in (mixture.sample, mixture.sample_pre_tanh, mixture.sample_scored):
+            th.manual_seed(11)
+            with th.no_grad():
+                draws.append(fn())
+    for d in draws[1:]:
+        th.testing.assert_close(d, draws[0], rtol=0, atol=1e-12)
+    # the documented order: the particle uniforms (m, 1) per state, then one normal per dimension
+    th.manual_seed(11)
+    u = th.rand(16, 3, 1, dtype=th.float64)
+    eps = th.randn(16, 3, 1, dtype=th.float64)
+    idx = th.searchsorted(mixture.weights.cumsum(-1), u).clamp_max_(4)
+    expected = (loc.expand(16, 3, 5).gather(-1, idx) + scale.expand(16, 3, 5).gather(-1, idx) * eps).squeeze(-1)
+    th.testing.assert_close(draws[0], expected, rtol=0, atol=1e-12)
+
+
+def test_entropy_after_a_log_prob_with_gradients_is_shared_and_exact() -> None:
+    """PPO's evaluate_actions asks for log_prob, then entropy: one pass gives both, same values and gradients."""
+    logits, loc, scale = random_params(12, 3, 5, seed=8)
+    logits.requires_grad_()
+    actions = th.randn(12, 3, dtype=th.float64)
+    mixture = ParticleMixture(logits, loc, scale)
+    log_prob, entropy = mixture.log_prob(actions), mixture.weight_entropy()
+    assert mixture._entropy is not None
+    reference = Categorical(logits=logits).entropy().sum(-1)
+    th.testing.assert_close(entropy, reference)
+    ours = th.autograd.grad((log_prob - 0.7 * entropy).sum(), logits)[0]
+    plain = th.autograd.grad((_torch_mixture(logits, loc, scale).log_prob(actions) - 0.7 * reference).sum(), logits)[0]
+    th.testing.assert_close(ours, plain)
+    with th.no_grad():  # not reused outside a gradient pass
+        th.testing.assert_close(mixture.weight_entropy(), reference.detach())

@@ -78,6 +78,22 @@ def test_evaluate_actions_agrees_with_get_distribution() -> None:
     th.testing.assert_close(lp, policy.get_distribution(obs).log_prob(sampled))
 
 
+def test_forward_scores_its_draw_and_predict_only_samples() -> None:
+    """forward() samples and scores in one pass; predict() draws the same action without scoring it."""
+    policy = make_policy(spaces.Box(-1.0, 1.0, (4,)))
+    policy.set_training_mode(False)
+    obs = th.randn(8, 5)
+    th.manual_seed(1)
+    with th.no_grad():
+        actions, _, _ = policy(obs)
+    assert policy.action_dist.score_draws is False  # set for the call only
+    assert policy.action_dist.distribution._scored is not None
+    th.manual_seed(1)
+    predicted, _ = policy.predict(obs.numpy(), deterministic=False)
+    assert policy.action_dist.distribution._scored is None
+    np.testing.assert_allclose(predicted, np.clip(actions.numpy(), -1.0, 1.0), rtol=1e-6)
+
+
 def test_deterministic_predict_is_the_argmax_particle_clipped() -> None:
     policy = make_policy(spaces.Box(-0.5, 0.5, (3,)), action_range=(-2.0, 2.0), n_particles=9)
     with th.no_grad():

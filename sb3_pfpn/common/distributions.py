@@ -28,6 +28,9 @@ class PFPNDistribution(Distribution):
     distribution: ParticleMixture
     #: The rule of :meth:`mode` (the policy copies its head's ``deterministic_action`` here).
     deterministic_action: str = "top"
+    #: Whether :meth:`sample` also scores its draw for the :meth:`log_prob` call that follows
+    #: (the policy's ``forward`` sets it; ``predict()`` only samples and leaves it off).
+    score_draws: bool = False
 
     def __init__(self, action_dim: int, squash: bool = False) -> None:
         super().__init__()
@@ -65,7 +68,9 @@ class PFPNDistribution(Distribution):
         return self.distribution.weight_entropy()
 
     def sample(self) -> th.Tensor:
-        """A stochastic action ``(B, m)``."""
+        """A stochastic action ``(B, m)``; scored in the same pass while :attr:`score_draws` is set."""
+        if self.score_draws:
+            return self.distribution.sample_scored()
         return self.distribution.sample()
 
     def mode(self) -> th.Tensor:

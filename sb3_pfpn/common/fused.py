@@ -15,7 +15,8 @@ Closed forms used (per action dimension ``i``; ``w = softmax(logits)``; ``z_k = 
 - ``log p(x) = logsumexp_k(logits_k - log sigma_k - z_k^2 / 2) - logsumexp_k(logits_k) - log(2 pi) / 2``;
   ``d/d logits_k = r_k - w_k``, ``d/d mu_k = r_k z_k / sigma_k``, ``d/d log sigma_k = r_k (z_k^2 - 1)``,
   ``d/dx = -sum_k r_k z_k / sigma_k``.
-- ``H(w) = -sum_k w_k log w_k``; ``d/d logits_k = -w_k (log w_k + H)``.
+- ``H(w) = -sum_k w_k log w_k``; ``d/d logits_k = -w_k (log w_k + H)`` (``mixture_log_prob_and_entropy``
+  computes both from one softmax).
 - Straight-through draw with soft weights ``y = softmax((logits + g) / T)`` and values ``f_k``:
   ``d/d logits_k (sum_k y_k f_k) = y_k (f_k - sum_j y_j f_j) / T``.
 
@@ -32,6 +33,7 @@ from torch.autograd.function import FunctionCtx, once_differentiable
 
 __all__ = [
     "mixture_log_prob",
+    "mixture_log_prob_and_entropy",
     "particle_major",
     "particle_major_noise",
     "squashed_sample_log_prob",
@@ -86,30 +88,53 @@ def _scatter_to(values: th.Tensor, index: th.Tensor, shape: th.Size, like: th.Te
     return _reduce_to(hit, like)
 
 
-class _MixtureLogProb(th.autograd.Function):
+class _MixtureLogProbEntropy(th.autograd.Function):
     @staticmethod
-    def forward(ctx: Any, logits: th.Tensor, loc: th.Tensor, log_scale: th.Tensor, x: th.Tensor) -> th.Tensor:
+    def forward(
+        ctx: Any, logits: th.Tensor, loc: th.Tensor, log_scale: th.Tensor, x: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor]:
         w, lse = _softmax_parts(logits)
+        log_w = logits - lse
+        entropy = (w * log_w).sum(dim=-1).neg_()
         z = (x.unsqueeze(-1) - loc) * (-log_scale).exp()
         r, lse_joint = _softmax_parts(th.addcmul(logits - log_scale, z, z, value=-0.5))
-        ctx.save_for_backward(w, r, z, log_scale, loc)
+        ctx.save_for_backward(w, log_w, entropy, r, z, log_scale, loc)
         ctx.shapes = (logits.shape, x.shape)
-        return (lse_joint - lse).squeeze(-1) - _HALF_LOG_2PI
+        return (lse_joint - lse).squeeze(-1) - _HALF_LOG_2PI, entropy
 
     @staticmethod
     @once_differentiable
-    def backward(ctx: Any, grad: th.Tensor) -> tuple[th.Tensor | None, ...]:
-        w, r, z, log_scale, loc = ctx.saved_tensors
+    def backward(ctx: Any, grad: th.Tensor, grad_entropy: th.Tensor) -> tuple[th.Tensor | None, ...]:
+        w, log_w, entropy, r, z, log_scale, loc = ctx.saved_tensors
         g = grad.unsqueeze(-1)
         gr = g * r
         logits_shape, x_shape = ctx.shapes
-        # every gradient is summed over the dimensions its input was broadcast along
-        grad_logits = (gr - g * w).sum_to_size(logits_shape) if ctx.needs_input_grad[0] else None
-        grz = gr * z * (-log_scale).exp()  # d/d mu_k = r_k z_k / sigma_k
+        grad_logits = None
+        if ctx.needs_input_grad[0]:  # g (r - w) from the density, -g_H w (log w + H) from the entropy
+            weight_part = th.addcmul(g, grad_entropy.unsqueeze(-1), log_w + entropy.unsqueeze(-1))
+            grad_logits = (gr - w * weight_part).sum_to_size(logits_shape)
+        grz = gr * z * (-log_scale).exp()
         grad_loc = _reduce_to(grz, loc) if ctx.needs_input_grad[1] else None
         grad_log_scale = _reduce_to(th.addcmul(-gr, gr * z, z), log_scale) if ctx.needs_input_grad[2] else None
         grad_x = (-grz.sum(dim=-1)).sum_to_size(x_shape) if ctx.needs_input_grad[3] else None
         return grad_logits, grad_loc, grad_log_scale, grad_x
+
+
+def mixture_log_prob_and_entropy(
+    logits: th.Tensor, loc: th.Tensor, log_scale: th.Tensor, x: th.Tensor
+) -> tuple[th.Tensor, th.Tensor]:
+    """:func:`mixture_log_prob` and :func:`weight_entropy` in one pass (one softmax of the logits).
+
+    On-policy losses need both of the same mixture (PPO's, A2C's and TRPO's ``evaluate_actions``);
+    an unused entropy costs a few elementwise operations.
+
+    :param logits: unnormalised log-weights, ``(*batch, m, n)``
+    :param loc: particle means, broadcastable to ``logits``
+    :param log_scale: particle log-stds, broadcastable to ``logits``
+    :param x: points, ``(*batch, m)``
+    :return: the per-dimension log-density at ``x`` and the weights' entropy, ``(*batch, m)`` each
+    """
+    return _MixtureLogProbEntropy.apply(logits, loc, log_scale, x)
 
 
 def mixture_log_prob(logits: th.Tensor, loc: th.Tensor, log_scale: th.Tensor, x: th.Tensor) -> th.Tensor:
@@ -121,7 +146,7 @@ def mixture_log_prob(logits: th.Tensor, loc: th.Tensor, log_scale: th.Tensor, x:
     :param x: points, ``(*batch, m)``
     :return: ``logsumexp_k(log w_k + log N(x; mu_k, sigma_k))``, ``(*batch, m)``
     """
-    return _MixtureLogProb.apply(logits, loc, log_scale, x)
+    return _MixtureLogProbEntropy.apply(logits, loc, log_scale, x)[0]  # the entropy costs a few elementwise ops
 
 
 class _WeightEntropy(th.autograd.Function):

@@ -43,6 +43,11 @@ _GATHER_FIRST_NUMEL = 2048
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
+def _version(t: th.Tensor) -> int | None:
+    """The in-place version counter of ``t`` (``None`` for inference tensors, which cannot change)."""
+    return None if t.is_inference() else t._version
+
+
 def log_softmax(x: th.Tensor) -> th.Tensor:
     """``log_softmax`` over the last (particle) axis, fast for short axes and large batches.
 
@@ -111,6 +116,10 @@ class ParticleMixture(Distribution):
         self.squash = squash
         self._log_weights: th.Tensor | None = None
         self._weights: th.Tensor | None = None
+        # The last no-gradient draw of :meth:`sample_scored`: (the tensor, its version, its log-density).
+        self._scored: tuple[th.Tensor, int | None, th.Tensor] | None = None
+        # The per-dimension weight entropy, ``(*batch, m)``, when a log_prob with gradients computed it.
+        self._entropy: th.Tensor | None = None
         self.n_particles = logits.shape[-1]
         batch_shape = logits.shape[:-2]
         event_shape = logits.shape[-2:-1]
@@ -144,6 +153,8 @@ class ParticleMixture(Distribution):
         This is the reference implementation's "entropy" of a PFPN policy; the
         differential entropy of the mixture itself has no closed form.
         """
+        if self._entropy is not None and th.is_grad_enabled():  # from a log_prob with gradients
+            return self._entropy.sum(dim=-1)
         return fused.weight_entropy(self.logits).sum(dim=-1)
 
     # ----- densities ---------------------------------------------------------------
@@ -158,10 +169,11 @@ class ParticleMixture(Distribution):
             self.logits.requires_grad or self.loc.requires_grad or self.log_scale.requires_grad or x.requires_grad
         ):
             # acting (no gradient): reuse the weights the draw already computed, six small ops
-            z = (x.unsqueeze(-1) - self.loc) / self.scale
-            joint = th.addcmul(self.log_weights - self.log_scale, z, z, value=-0.5)
-            return th.logsumexp(joint, dim=-1) - _HALF_LOG_2PI
-        return fused.mixture_log_prob(self.logits, self.loc, self.log_scale, x)  # one fused pass, closed-form backward
+            return self._log_prob_nograd(x.unsqueeze(-1))
+        # one fused pass with a closed-form backward; the weight entropy comes out of it too, for
+        # the on-policy losses that ask for it next (weight_entropy)
+        log_prob, self._entropy = fused.mixture_log_prob_and_entropy(self.logits, self.loc, self.log_scale, x)
+        return log_prob
 
     def log_prob(self, value: th.Tensor) -> th.Tensor:
         """Exact log-density of an action vector.
@@ -172,6 +184,9 @@ class ParticleMixture(Distribution):
         """
         if self._validate_args:
             self._validate_sample(value)
+        scored = self._scored
+        if scored is not None and value is scored[0] and _version(value) == scored[1] and not th.is_grad_enabled():
+            return scored[2]  # the draw of :meth:`sample_scored`, scored when it was drawn
         if not self.squash:
             return self.log_prob_pre_tanh(value).sum(dim=-1)
         x = th.atanh(value.clamp(-1.0 + self.atanh_eps, 1.0 - self.atanh_eps))
@@ -210,30 +225,63 @@ class ParticleMixture(Distribution):
     def sample_pre_tanh(self, sample_shape: _Shape = _EMPTY) -> th.Tensor:
         """Draw the pre-tanh value: particle ``k ~ Cat(w)``, then ``mu_k + sigma_k * eps``.
 
-        Small draws (acting: a few states) give every particle a normal draw and keep the chosen
-        one, fewer tensor operations than gathering the chosen means and stds first; large ones
-        (a replay minibatch of SAC's target) gather first and draw one normal per dimension,
-        ``n`` times fewer random numbers.
+        The uniforms of the particle draw come first, then one normal per dimension. Small draws
+        (acting: a few states) broadcast that normal over every particle and keep the chosen one,
+        fewer tensor operations than gathering the chosen means and stds first; large ones (a
+        replay minibatch of SAC's target) gather first. Both give the same values for one seed.
 
         :param sample_shape: leading sample shape
         :return: samples, ``(*sample_shape, *batch, m)``
         """
         with th.no_grad():
-            idx = self._draw_indices(sample_shape)
-            shape = (*idx.shape[:-1], self.n_particles)
-            dtype, device = self.logits.dtype, self.logits.device
-            loc, scale = self.loc.detach(), self.scale.detach()
-            if idx.numel() * self.n_particles < _GATHER_FIRST_NUMEL:
-                eps = th.randn(shape, dtype=dtype, device=device)
-                return th.addcmul(loc, scale, eps).gather(-1, idx).squeeze(-1)
-            loc_k = loc.expand(shape).gather(-1, idx).squeeze(-1)
-            scale_k = scale.expand(shape).gather(-1, idx).squeeze(-1)
-            return th.addcmul(loc_k, scale_k, th.randn(idx.shape[:-1], dtype=dtype, device=device))
+            idx, eps = self._draw_noise(sample_shape)
+            return self._particle_values(idx, eps).squeeze(-1)
+
+    def _draw_noise(self, sample_shape: _Shape) -> tuple[th.Tensor, th.Tensor]:
+        """Particle indices and one standard normal per dimension, ``(*sample_shape, *batch, m, 1)`` each."""
+        idx = self._draw_indices(sample_shape)
+        return idx, th.randn(idx.shape, dtype=self.logits.dtype, device=self.logits.device)
+
+    def _particle_values(self, idx: th.Tensor, eps: th.Tensor) -> th.Tensor:
+        """``mu_k + sigma_k * eps`` of the particles ``idx``, ``(..., m, 1)`` (no gradient)."""
+        loc, scale = self.loc.detach(), self.scale.detach()
+        if idx.numel() * self.n_particles < _GATHER_FIRST_NUMEL:
+            return th.addcmul(loc, scale, eps).gather(-1, idx)
+        shape = (*idx.shape[:-1], self.n_particles)
+        return th.addcmul(loc.expand(shape).gather(-1, idx), scale.expand(shape).gather(-1, idx), eps)
 
     def sample(self, sample_shape: _Shape = _EMPTY) -> th.Tensor:
         """Draw actions, ``(*sample_shape, *batch, m)`` (``tanh``-ed when squashed)."""
         x = self.sample_pre_tanh(sample_shape)
         return th.tanh(x) if self.squash else x
+
+    def sample_scored(self) -> th.Tensor:
+        """:meth:`sample`, and without gradients its log-density from the same pass.
+
+        For an unsquashed mixture outside a gradient pass (acting), :meth:`log_prob` of the returned
+        tensor (unchanged in place) returns the score computed with the draw, which reuses the draw's
+        weights: SB3's ``forward`` samples, then asks for the log-density of the sample. The same
+        draws as :meth:`sample` for one seed.
+
+        :return: actions, ``(*batch, m)``
+        """
+        if self.squash or th.is_grad_enabled():
+            return self.sample()
+        idx, eps = self._draw_noise(_EMPTY)
+        x = self._particle_values(idx, eps)  # (*batch, m, 1)
+        log_prob = self._log_prob_nograd(x).sum(dim=-1)
+        x = x.squeeze(-1)
+        self._scored = (x, _version(x), log_prob)
+        return x
+
+    def _log_prob_nograd(self, x: th.Tensor) -> th.Tensor:
+        """Per-dimension log-density of the unsquashed mixture at ``x`` ``(*batch, m, 1)``, reusing the weights."""
+        z = (x - self.loc) / self.scale
+        joint = th.addcmul(self.log_weights - self.log_scale, z, z, value=-0.5)
+        # logsumexp written out: torch's kernel guards infinities with a dozen extra small ops (the
+        # joint is finite here), which costs more than the rest of the score at acting batch sizes
+        shift = joint.amax(dim=-1, keepdim=True)
+        return (joint - shift).exp_().sum(dim=-1).log_().add_(shift.squeeze(-1) - _HALF_LOG_2PI)
 
     def rsample_with_pre_tanh(self, sample_shape: _Shape = _EMPTY, temperature: float = 1.0) -> tuple[th.Tensor, th.Tensor]:
         """Reparameterised draw: Gumbel-softmax, hard forward, straight-through backward.

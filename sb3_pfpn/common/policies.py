@@ -141,14 +141,28 @@ class PFPNOnPolicyMixin:
         rollout is always collected and scored by one and the same mixture. Calls from
         anywhere else (a user's ``policy(obs)``, ``predict()``, ``evaluate_policy``) change nothing.
         """
-        if self.training or not called_from_collection(self):  # type: ignore[attr-defined]
-            return super().forward(*args, **kwargs)  # type: ignore[misc]
+        dist = self.action_dist
+        dist.score_draws = True  # SB3's forward scores what it samples: one pass does both
+        try:
+            if self.training or not called_from_collection(self):  # type: ignore[attr-defined]
+                return super().forward(*args, **kwargs)  # type: ignore[misc]
+            return self._collection_forward(*args, **kwargs)
+        finally:
+            dist.score_draws = False
+
+    def _collection_forward(self, *args: Any, **kwargs: Any) -> Any:
         head = self.action_net
         head.maybe_resample(self.optimizer)
         flags = head._flags  # what head.tracking() sets, without a context manager on the per-step path
         flags["tracking"] = True
         try:
-            return super().forward(*args, **kwargs)  # type: ignore[misc]
+            if th.is_grad_enabled():
+                return super().forward(*args, **kwargs)  # type: ignore[misc]
+            # SB3 collects under no_grad; inference mode also skips the autograd bookkeeping of
+            # every tensor operation (~10% of the acting pass at one state). The actions, values
+            # and log-probs it returns go into the rollout buffer as NumPy arrays.
+            with th.inference_mode():
+                return super().forward(*args, **kwargs)  # type: ignore[misc]
         finally:
             flags["tracking"] = False
 
