@@ -24,7 +24,16 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 
-__all__ = ["CostConfig", "SyntheticEnv", "run_config", "sac_actor_call_times", "sac_step_breakdown", "scaling_table"]
+__all__ = [
+    "BREAKDOWN_DEFAULTS",
+    "CostConfig",
+    "SyntheticEnv",
+    "run_config",
+    "sac_actor_call_times",
+    "sac_step_breakdown",
+    "scaling_table",
+    "step_breakdown",
+]
 
 
 class SyntheticEnv(gym.Env):
@@ -265,53 +274,117 @@ class _TimedEnv(gym.Wrapper):
         return self._step(action)
 
 
-def sac_step_breakdown(
+#: Per algorithm: the timed parts, as ``(path from the model, attribute, part)``; the parts
+#: inside ``train()`` (``train_rest`` is ``train`` minus them); the parts inside the collection
+#: step besides the env (``collect_rest`` is the rest of it).
+_BREAKDOWN_PARTS: dict[str, tuple[tuple[tuple[str, str, str], ...], tuple[str, ...], tuple[str, ...]]] = {
+    "sac": (
+        (
+            ("", "train", "train"),
+            ("policy.actor", "action_log_prob", "action_log_prob"),
+            ("policy.actor.optimizer", "step", "actor_optimizer"),
+            ("critic.optimizer", "step", "critic_optimizer"),
+            ("replay_buffer", "sample", "buffer_sample"),
+        ),
+        ("action_log_prob", "actor_optimizer", "critic_optimizer", "buffer_sample"),
+        (),
+    ),
+    "td3": (
+        (
+            ("", "train", "train"),
+            ("actor", "forward", "actor_forward"),
+            ("actor_target", "forward", "actor_target_forward"),
+            ("actor.optimizer", "step", "actor_optimizer"),
+            ("critic.optimizer", "step", "critic_optimizer"),
+            ("replay_buffer", "sample", "buffer_sample"),
+        ),
+        ("actor_target_forward", "actor_optimizer", "critic_optimizer", "buffer_sample"),
+        (),
+    ),
+    "ppo": (
+        (
+            ("", "train", "train"),
+            ("policy", "forward", "act_forward"),
+            ("policy", "evaluate_actions", "evaluate_actions"),
+            ("policy.optimizer", "step", "optimizer"),
+        ),
+        ("evaluate_actions", "optimizer"),
+        ("act_forward",),
+    ),
+}
+#: Per algorithm: default ``(train_steps, blocks, block_steps)`` (PPO: one 2048-step rollout per block).
+BREAKDOWN_DEFAULTS: dict[str, tuple[int, int, int]] = {"sac": (1500, 20, 20), "td3": (1500, 16, 25), "ppo": (2048, 8, 2048)}
+
+
+def _attribute(obj: Any, path: str) -> Any:
+    for name in filter(None, path.split(".")):
+        obj = getattr(obj, name)
+    return obj
+
+
+def step_breakdown(
+    algo: str = "sac",
     env_id: str = "HalfCheetahBulletEnv-v0",
     n_particles: int = 10,
-    train_steps: int = 1500,
-    blocks: int = 20,
-    block_steps: int = 20,
+    train_steps: int | None = None,
+    blocks: int | None = None,
+    block_steps: int | None = None,
     seed: int = 0,
+    overrides: dict[str, Any] | None = None,
 ) -> dict[str, dict[str, float]]:
-    """Where a SAC ``learn()`` step's time goes, Gaussian vs PFPN, interleaved in one process.
+    """Where a ``learn()`` step's time goes, Gaussian vs PFPN, interleaved in one process.
 
-    Both models get the throughput benchmark's SAC settings (:mod:`sb3_pfpn.throughput`) and learn
-    ``train_steps`` untimed steps; then ``blocks`` blocks of ``learn(block_steps)`` alternate between
-    them (order reversed every block) with timers around the env's ``step``, ``train()``, the
-    actor's ``action_log_prob`` (both calls of an update, forward only), the actor's and the
-    critic's optimizer steps and the replay-buffer sampling. ``train_rest`` is ``train()`` minus the
-    timed parts in it (backward passes, losses, Polyak update); ``collect_rest`` is the step minus
-    ``train()`` and the env (acting, buffer writes, callbacks). The timers cost a few µs per call.
+    Both models get the throughput benchmark's settings for ``algo`` (:mod:`sb3_pfpn.throughput`)
+    and learn ``train_steps`` untimed steps; then ``blocks`` blocks of ``learn(block_steps)``
+    alternate between them (order reversed every block) with timers around the env's ``step``,
+    ``train()`` and the algorithm's parts:
 
+    - SAC: the actor's ``action_log_prob`` (both calls of an update, forward only), the actor's
+      and the critic's optimizer steps, the replay-buffer sampling;
+    - TD3: the actor's forward (acting and the actor loss), the target actor's forward, the
+      optimizer steps, the replay-buffer sampling;
+    - PPO: the policy's ``forward`` (acting), ``evaluate_actions`` (the loss's forward) and the
+      optimizer step.
+
+    ``train_rest`` is ``train()`` minus the timed parts in it (backward passes, losses, Polyak
+    updates; for TD3 it includes the actor loss's forward); ``collect_rest`` is the step minus
+    ``train()``, the env and (PPO) the acting forward (buffer writes, callbacks, SB3's own work;
+    for TD3 the acting forward too, which ``actor_forward`` counts with the actor loss's). The
+    timers cost a few µs per call.
+
+    :param algo: ``"sac"``, ``"td3"`` or ``"ppo"``
     :param env_id: gymnasium id (Bullet ids register themselves)
     :param n_particles: PFPN particles per dimension
-    :param train_steps: untimed steps first (the states the timings are taken in)
-    :param blocks: timed blocks per model
-    :param block_steps: ``learn()`` steps per block
+    :param train_steps: untimed steps first (the states the timings are taken in); None:
+        :data:`BREAKDOWN_DEFAULTS`
+    :param blocks: timed blocks per model; None: the default
+    :param block_steps: ``learn()`` steps per block; None: the default
     :param seed: both models' seed
+    :param overrides: algorithm arguments that replace the benchmark's (e.g. a short PPO ``n_steps``)
     :return: ``{"gaussian" | "pfpn<n>": {part: µs per step}}``, ``total`` included
     """
     from sb3_pfpn.throughput import SAC_KWARGS, build_model, make_configs
 
+    if algo not in _BREAKDOWN_PARTS:
+        raise ValueError(f"algo must be one of {sorted(_BREAKDOWN_PARTS)}, got {algo!r}")
+    defaults = BREAKDOWN_DEFAULTS[algo]
+    train_steps = defaults[0] if train_steps is None else train_steps
+    blocks = defaults[1] if blocks is None else blocks
+    block_steps = defaults[2] if block_steps is None else block_steps
     for name, value in (("train_steps", train_steps), ("blocks", blocks), ("block_steps", block_steps)):
         if value < 1:
             raise ValueError(f"{name} must be >= 1, got {value}")
-    overrides = {"learning_starts": min(SAC_KWARGS["learning_starts"], train_steps - 1)}
+    timed, in_train, in_collect = _BREAKDOWN_PARTS[algo]
+    starts = {} if algo == "ppo" else {"learning_starts": min(SAC_KWARGS["learning_starts"], train_steps - 1)}
+    overrides = {**starts, **(overrides or {})}
     models: dict[str, tuple[Any, _Stopwatch]] = {}
     for config in make_configs([n_particles]):
         watch = _Stopwatch()
         wrap = functools.partial(_TimedEnv, watch=watch)
-        built, _ = build_model("sac", env_id, config, seed, wrap=wrap, overrides=overrides)
-        model: Any = built  # a SAC: its critic, replay buffer and actor optimizer get timers
+        model, _ = build_model(algo, env_id, config, seed, wrap=wrap, overrides=overrides)
         model.learn(train_steps)
-        actor = model.policy.actor
-        for obj, attr, part in (
-            (model, "train", "train"),
-            (actor, "action_log_prob", "action_log_prob"),
-            (actor.optimizer, "step", "actor_optimizer"),
-            (model.critic.optimizer, "step", "critic_optimizer"),
-            (model.replay_buffer, "sample", "buffer_sample"),
-        ):
+        for path, attr, part in timed:
+            obj = _attribute(model, path)
             setattr(obj, attr, watch.wrap(part, getattr(obj, attr)))  # on the instance: the class stays
         watch.seconds = dict.fromkeys(watch.seconds, 0.0)  # the untimed steps do not count
         watch.seconds["total"] = 0.0
@@ -327,8 +400,22 @@ def sac_step_breakdown(
     out: dict[str, dict[str, float]] = {}
     for name, (_, watch) in models.items():
         us = {part: seconds / steps * 1e6 for part, seconds in watch.seconds.items()}
-        inside = sum(us[p] for p in ("action_log_prob", "actor_optimizer", "critic_optimizer", "buffer_sample"))
-        us["train_rest"] = us["train"] - inside
-        us["collect_rest"] = us["total"] - us["train"] - us["env_step"]
+        us["train_rest"] = us["train"] - sum(us[p] for p in in_train)
+        us["collect_rest"] = us["total"] - us["train"] - us["env_step"] - sum(us[p] for p in in_collect)
         out[name] = us
     return out
+
+
+def sac_step_breakdown(
+    env_id: str = "HalfCheetahBulletEnv-v0",
+    n_particles: int = 10,
+    train_steps: int = 1500,
+    blocks: int = 20,
+    block_steps: int = 20,
+    seed: int = 0,
+) -> dict[str, dict[str, float]]:
+    """:func:`step_breakdown` for SAC (the parts and arguments are described there).
+
+    :return: ``{"gaussian" | "pfpn<n>": {part: µs per step}}``, ``total`` included
+    """
+    return step_breakdown("sac", env_id, n_particles, train_steps, blocks, block_steps, seed)

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from sb3_pfpn.costs import CostConfig, SyntheticEnv, run_config, sac_actor_call_times, sac_step_breakdown
+from sb3_pfpn.costs import CostConfig, SyntheticEnv, run_config, sac_actor_call_times, sac_step_breakdown, step_breakdown
 
 
 def test_synthetic_env_is_valid() -> None:
@@ -83,3 +83,38 @@ def test_sac_step_breakdown_times_every_part_of_real_sac_steps(capsys: pytest.Ca
         sys.argv = old
     table = capsys.readouterr().out
     assert "| action_log_prob |" in table and "pfpn3 µs/step" in table
+
+
+@pytest.mark.parametrize(
+    ("algo", "overrides", "parts"),
+    [
+        ("td3", None, ("actor_forward", "actor_target_forward", "actor_optimizer", "critic_optimizer", "buffer_sample")),
+        ("ppo", {"n_steps": 32, "batch_size": 16, "n_epochs": 2}, ("act_forward", "evaluate_actions", "optimizer")),
+    ],
+)
+def test_step_breakdown_times_td3_and_ppo_steps(algo: str, overrides: dict | None, parts: tuple[str, ...]) -> None:
+    """Tiny real runs on Pendulum-v1: every part of the algorithm timed, the derived parts add up."""
+    result = step_breakdown(algo, "Pendulum-v1", n_particles=3, train_steps=32, blocks=2, block_steps=32, overrides=overrides)
+    assert list(result) == ["gaussian", "pfpn3"]
+    for us in result.values():
+        assert all(us[p] > 0 for p in ("total", "train", "env_step", *parts))
+        assert us["train"] + us["env_step"] < us["total"]
+    inside = ("actor_target_forward", "actor_optimizer", "critic_optimizer", "buffer_sample") if algo == "td3" else parts[1:]
+    for us in result.values():
+        assert us["train_rest"] == pytest.approx(us["train"] - sum(us[p] for p in inside))
+    with pytest.raises(ValueError, match="algo must be one of"):
+        step_breakdown("a2c", "Pendulum-v1")
+
+
+def test_profile_step_script_prints_the_td3_table(capsys: pytest.CaptureFixture[str]) -> None:
+    script = Path(__file__).resolve().parents[1] / "scripts" / "profile_step.py"
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("profile_step", script)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.main(["--algo", "td3", "--env", "Pendulum-v1", "--particles", "3", "--train-steps", "30", "--blocks", "2"])
+    table = capsys.readouterr().out
+    assert "TD3 on Pendulum-v1" in table and "2 x 25 timed steps each, after 30 untimed" in table
+    assert "| actor_target_forward |" in table and "pfpn3 µs/step" in table and "PFPN / Gaussian steps/s:" in table
