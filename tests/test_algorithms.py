@@ -87,27 +87,6 @@ def test_target_actor_is_mirrored_on_resampling(algo: type) -> None:
     assert seen and all(seen)
 
 
-@pytest.mark.parametrize("algo", [TD3, DDPG])
-def test_deterministic_actor_forward_is_the_mixtures_straight_through_action(algo: type) -> None:
-    """Outside acting the actor runs one particle-major pass: the values and the gradients of every
-    actor parameter of ``get_mixture(obs).deterministic_st()``, and its no-gradient action (the target's)."""
-    actor = make(algo).policy.actor
-    with th.no_grad():
-        actor.head.logits_net.weight.normal_()  # away from near-uniform weights
-    obs = th.as_tensor(OBS)
-
-    def run(fused_path: bool) -> tuple[th.Tensor, ...]:
-        action = actor(obs) if fused_path else actor.get_mixture(obs).deterministic_st()
-        params = [p for p in actor.parameters() if p.requires_grad]
-        coeff = th.linspace(-1.0, 1.0, action.numel()).view_as(action)
-        return action, *th.autograd.grad((coeff * action).sum(), params)
-
-    for ours, plain in zip(run(True), run(False), strict=True):
-        th.testing.assert_close(ours, plain, rtol=1e-5, atol=1e-6)
-    with th.no_grad():
-        th.testing.assert_close(actor(obs), actor.get_mixture(obs).mode)
-
-
 def test_deterministic_actor_has_fixed_stds() -> None:
     model = make(TD3)
     assert "head.log_std" not in dict(model.policy.actor.named_parameters())

@@ -254,25 +254,3 @@ def test_squashed_sample_log_prob_nograd_is_the_mixtures_draw_and_density() -> N
     th.testing.assert_close(action, th.tanh(x), **TOL)
     th.testing.assert_close(log_prob, mixture.log_prob_from_pre_tanh(x), **TOL)
     assert not action.requires_grad and not log_prob.requires_grad
-
-
-# ----- TD3/DDPG's deterministic action (particle-major layout) ------------------------------------
-
-
-def test_straight_through_mode_pm_is_the_batch_major_pass() -> None:
-    """Values and gradients (logits, means) of the (n, m, B) pass equal those of the (B, m, n) one."""
-    logits, loc, _, _ = leaves(seed=9)
-    lt = fused.particle_major(logits)
-    ours = fused.straight_through_mode_pm(lt, loc)
-    plain = fused.straight_through_mode(logits, loc, True)
-    th.testing.assert_close(ours, plain, **TOL)
-    for a, b in zip(grads(ours, (logits, loc)), grads(plain, (logits, loc)), strict=True):
-        th.testing.assert_close(a, b, **TOL)
-    with th.no_grad():
-        th.testing.assert_close(fused.squashed_mode_pm(lt, loc), plain, **TOL)
-
-
-def test_particle_major_mode_rejects_state_dependent_particles() -> None:
-    logits, loc, _, _ = leaves(state_dependent=True)
-    with pytest.raises(ValueError, match=r"state-independent \(m, n\) particle means"):
-        fused.straight_through_mode_pm(fused.particle_major(logits), loc)

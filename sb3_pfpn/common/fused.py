@@ -36,13 +36,11 @@ __all__ = [
     "mixture_log_prob_and_entropy",
     "particle_major",
     "particle_major_noise",
-    "squashed_mode_pm",
     "squashed_sample_log_prob",
     "squashed_sample_log_prob_nograd",
     "squashed_sample_log_prob_nograd_pm",
     "squashed_sample_log_prob_pm",
     "straight_through_mode",
-    "straight_through_mode_pm",
     "straight_through_sample",
     "tanh_log_det_jacobian",
     "weight_entropy",
@@ -503,68 +501,3 @@ def squashed_sample_log_prob_nograd(
     batch, m = logits.shape[:-2], logits.shape[-2]
     action, log_prob = squashed_sample_log_prob_nograd_pm(particle_major(logits.detach()), loc, log_scale, noise)
     return action.reshape(*batch, m), log_prob.view(batch)
-
-
-# ----- TD3/DDPG's actor path: the straight-through deterministic action, particle-major -------------
-
-
-class _StraightThroughModePM(th.autograd.Function):
-    @staticmethod
-    def forward(ctx: Any, lt: th.Tensor, loc: th.Tensor) -> th.Tensor:
-        f = th.tanh(loc)  # (m, n)
-        f_pm = f.t().unsqueeze(-1)  # (n, m, 1)
-        top, k = lt.max(dim=0, keepdim=True)  # (1, m, B): the argmax and the softmax's shift
-        e = (lt - top).exp_()
-        w = e.mul_(e.sum(dim=0, keepdim=True).reciprocal_())  # softmax over the particles, in place
-        action = f.gather(1, k.squeeze(0)).unsqueeze(0)  # (1, m, B)
-        centred = f_pm - (w * f_pm).sum(dim=0, keepdim=True)  # f_k - sum_j w_j f_j
-        ctx.save_for_backward(w, centred, k, action)
-        return action.squeeze(0).t()
-
-    @staticmethod
-    @once_differentiable
-    def backward(ctx: Any, grad: th.Tensor) -> tuple[th.Tensor | None, ...]:
-        w, centred, k, action = ctx.saved_tensors
-        g = grad.t().unsqueeze(0)  # (1, m, B)
-        grad_lt = (w * centred).mul_(g) if ctx.needs_input_grad[0] else None
-        grad_loc = None
-        if ctx.needs_input_grad[1]:  # only the selected particle's mean moves the action: d a / d mu_k = h_k (1 - a^2)
-            particle = g * (1.0 - action * action)
-            # one selected particle per (dimension, state): the scatter has no colliding indices
-            grad_loc = th.zeros_like(w).scatter_add_(0, k, particle).sum(dim=2).t()
-        return grad_lt, grad_loc
-
-
-def _check_pm(lt: th.Tensor, loc: th.Tensor) -> None:
-    if lt.dim() != 3 or loc.shape != (lt.shape[1], lt.shape[0]):
-        raise ValueError(
-            "the particle-major TD3 action needs logits (n, m, B) and state-independent (m, n) particle means; "
-            f"got logits {tuple(lt.shape)}, loc {tuple(loc.shape)}"
-        )
-
-
-def straight_through_mode_pm(lt: th.Tensor, loc: th.Tensor) -> th.Tensor:
-    """:func:`straight_through_mode` (squashed) on particle-major logits ``(n, m, B)``.
-
-    The same values and gradients; the particle reductions are elementwise passes over ``(m, B)``
-    slabs (see the SAC path above).
-
-    :param lt: logits, ``(n, m, B)`` (``ParticleHead.particle_major_logits``)
-    :param loc: pre-tanh particle means, ``(m, n)``
-    :return: ``tanh(mu[argmax w])``, ``(B, m)`` (a transposed view)
-    """
-    _check_pm(lt, loc)
-    return _StraightThroughModePM.apply(lt, loc)
-
-
-def squashed_mode_pm(lt: th.Tensor, loc: th.Tensor) -> th.Tensor:
-    """``tanh(mu[argmax w])`` from particle-major logits, without a gradient path (TD3's target actor).
-
-    :param lt: logits, ``(n, m, B)``
-    :param loc: pre-tanh particle means, ``(m, n)``
-    :return: actions, ``(B, m)`` (a transposed view)
-    """
-    _check_pm(lt, loc)
-    # max's indices, not argmax: the same first-maximum rule, and on the CPU argmax over the leading
-    # axis of an (n, m, B) tensor is ~8x slower than max (25 vs 200 µs at B = 256, m = 6, n = 10)
-    return th.tanh(loc).gather(1, lt.max(dim=0).indices).t()

@@ -143,16 +143,7 @@ class PFPNDeterministicActorMixin(_ParticleActorMixin):
 
     def forward(self, obs: PyTorchObs) -> th.Tensor:
         """``tanh(mu[argmax w])`` in ``[-1, 1]``, ``(B, m)``, with the straight-through gradient."""
-        head = self.head
-        if head._flags["tracking"]:  # acting: the weights feed the statistics
-            return self.get_mixture(obs).deterministic_st()
-        # TD3's target actor and actor loss: one pass on particle-major logits, the same values and
-        # gradients as get_mixture(obs).deterministic_st()
-        features = self.extract_features(obs, self.features_extractor)  # type: ignore[attr-defined]
-        lt = head.particle_major_logits(self.latent_pi(features))
-        if th.is_grad_enabled() and (lt.requires_grad or head.loc.requires_grad):
-            return fused.straight_through_mode_pm(lt, head.loc)
-        return fused.squashed_mode_pm(lt, head.loc)
+        return self.get_mixture(obs).deterministic_st()
 
 
 class PFPNOffPolicyMixin:
