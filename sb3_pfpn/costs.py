@@ -23,6 +23,8 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.preprocessing import get_action_dim
+from torch import nn
 
 __all__ = [
     "BREAKDOWN_DEFAULTS",
@@ -33,6 +35,8 @@ __all__ = [
     "sac_step_breakdown",
     "scaling_table",
     "step_breakdown",
+    "widen_gaussian_actor",
+    "width_floor",
 ]
 
 
@@ -419,3 +423,115 @@ def sac_step_breakdown(
     :return: ``{"gaussian" | "pfpn<n>": {part: µs per step}}``, ``total`` included
     """
     return step_breakdown("sac", env_id, n_particles, train_steps, blocks, block_steps, seed)
+
+
+class _SlicedLinear(nn.Linear):
+    """A ``Linear`` layer with ``out_features`` outputs of which only the first ``keep`` are returned.
+
+    The whole layer is computed, backpropagated (zeros for the dropped outputs), stepped by the
+    optimizer and Polyak-averaged: it costs what a layer of that width costs.
+    """
+
+    def __init__(self, in_features: int, out_features: int, keep: int) -> None:
+        super().__init__(in_features, out_features)
+        self.keep = keep
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        """``(B, in_features)`` -> ``(B, keep)``."""
+        return super().forward(x)[:, : self.keep]
+
+
+def widen_gaussian_actor(model: Any, width: int) -> None:
+    """Give an SB3 SAC or TD3 model's Gaussian actor output layers of ``width`` outputs in all (in place).
+
+    SAC's ``mu`` and ``log_std`` layers get ``width // 2`` and ``width - width // 2`` outputs, TD3's last
+    layer (before ``tanh``) ``width``; each returns only its first ``m`` outputs, so the policy acts and
+    learns as a Gaussian one with freshly initialised output layers, at the cost of a PFPN logits layer
+    of ``width = m * n`` outputs. The actor's optimizer is rebuilt over the new parameters (same class
+    and arguments); TD3's target actor gets the same layers and the actor's weights.
+
+    :param model: an SB3 ``SAC`` or ``TD3`` with SB3's ``MlpPolicy``
+    :param width: outputs in all, at least twice the action dimensions
+    """
+    from stable_baselines3 import SAC, TD3
+
+    actor = model.actor
+    m = get_action_dim(model.action_space)
+    if width < 2 * m:
+        raise ValueError(f"width must be at least 2 * action dimensions = {2 * m}, got {width}")
+    mu = getattr(actor, "mu", None)  # a PFPN actor has none
+    if isinstance(model, SAC) and isinstance(mu, nn.Linear):
+        actor.mu = _SlicedLinear(mu.in_features, width // 2, m)
+        actor.log_std = _SlicedLinear(mu.in_features, width - width // 2, m)
+    elif isinstance(model, TD3) and isinstance(mu, nn.Sequential) and isinstance(mu[-2], nn.Linear):
+        latent = mu[-2].in_features
+        for a in (actor, model.actor_target):
+            a.mu[-2] = _SlicedLinear(latent, width, m)
+        model.actor_target.load_state_dict(actor.state_dict())
+    else:
+        raise ValueError(
+            f"widen_gaussian_actor needs an SB3 SAC or TD3 model with the Gaussian MlpPolicy, got {type(model).__name__} "
+            f"with {type(model.policy).__name__}"
+        )
+    old = actor.optimizer
+    actor.optimizer = type(old)(actor.parameters(), **old.defaults)  # the layers were replaced in place
+
+
+def width_floor(
+    algo: str = "sac",
+    env_id: str = "HalfCheetahBulletEnv-v0",
+    n_particles: int = 10,
+    train_steps: int = 1500,
+    rounds: int = 10,
+    gradient_steps: int = 60,
+    seed: int = 0,
+) -> dict[str, float]:
+    """How much of PFPN's extra ``train()`` cost is the logits layer's size alone (SAC, TD3).
+
+    A PFPN actor ends in one layer of ``m * n`` logits where SB3's Gaussian actor ends in layers of
+    ``2 m`` (SAC) or ``m`` (TD3) outputs. Three models with the throughput benchmark's settings
+    (:mod:`sb3_pfpn.throughput`) learn ``train_steps`` steps: the Gaussian, the same Gaussian with output
+    layers ``m * n`` wide (:func:`widen_gaussian_actor`), and PFPN. Then ``rounds`` rounds each time
+    ``model.train(gradient_steps)`` for every model, alternated (the order reversed every round),
+    from their replay buffers. ``widened - gaussian`` is what the layer's width costs any policy with
+    state-dependent weights over ``m * n`` particles; ``pfpn - widened`` is the rest, the mixture's
+    own work (its draw, density and straight-through passes and the extra particle parameters).
+
+    :param algo: ``"sac"`` or ``"td3"``
+    :param env_id: gymnasium id (Bullet ids register themselves)
+    :param n_particles: PFPN particles per dimension ``n``
+    :param train_steps: untimed ``learn()`` steps first (fills the buffers; the states timed in)
+    :param rounds: timed rounds
+    :param gradient_steps: gradient steps per timed ``train()`` call
+    :param seed: the models' seed
+    :return: median µs per gradient step of ``gaussian``, ``widened`` and ``pfpn<n>``, and the
+        differences ``width`` (widened - gaussian) and ``mixture`` (pfpn - widened)
+    """
+    from sb3_pfpn.throughput import SAC_KWARGS, build_model, make_configs
+
+    if algo not in ("sac", "td3"):
+        raise ValueError(f"algo must be 'sac' or 'td3' (off-policy actors with a logits layer), got {algo!r}")
+    for name, value in (("train_steps", train_steps), ("rounds", rounds), ("gradient_steps", gradient_steps)):
+        if value < 1:
+            raise ValueError(f"{name} must be >= 1, got {value}")
+    gaussian, pfpn = make_configs([n_particles])
+    overrides = {"learning_starts": min(SAC_KWARGS["learning_starts"], train_steps - 1)}
+    models: dict[str, Any] = {}
+    for name, config in (("gaussian", gaussian), ("widened", gaussian), (pfpn.name, pfpn)):
+        model, _ = build_model(algo, env_id, config, seed, overrides=overrides)
+        if name == "widened":
+            widen_gaussian_actor(model, get_action_dim(model.action_space) * n_particles)
+        model.learn(train_steps)
+        models[name] = model
+    names = list(models)
+    times: dict[str, list[float]] = {name: [] for name in names}
+    batch_size = SAC_KWARGS["batch_size"]
+    for i in range(rounds):
+        for name in names if i % 2 == 0 else names[::-1]:
+            start = time.perf_counter()
+            models[name].train(gradient_steps=gradient_steps, batch_size=batch_size)
+            times[name].append((time.perf_counter() - start) / gradient_steps * 1e6)
+    out = {name: statistics.median(t) for name, t in times.items()}
+    out["width"] = out["widened"] - out["gaussian"]
+    out["mixture"] = out[pfpn.name] - out["widened"]
+    return out

@@ -3,10 +3,15 @@
 A thin command line over :func:`sb3_pfpn.costs.step_breakdown` (``torch.set_num_threads(1)``).
 Prints a markdown table (µs per step and part) and the load average.
 
+With ``--width-floor`` (SAC, TD3) it times ``train()`` of the Gaussian, the Gaussian with output layers
+as wide as PFPN's logits layer and PFPN instead (:func:`sb3_pfpn.costs.width_floor`): how much of
+PFPN's extra cost the layer's width alone is.
+
 Example::
 
     python scripts/profile_step.py --algo ppo
     python scripts/profile_step.py --algo sac --train-steps 1500 --blocks 20 --block-steps 20
+    python scripts/profile_step.py --algo td3 --width-floor
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ import os
 
 import torch as th
 
-from sb3_pfpn.costs import BREAKDOWN_DEFAULTS, step_breakdown
+from sb3_pfpn.costs import BREAKDOWN_DEFAULTS, step_breakdown, width_floor
 
 #: The parts printed per algorithm, in order.
 PARTS = {
@@ -37,10 +42,20 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--blocks", type=int, help="timed learn() blocks per model (default: per algorithm)")
     parser.add_argument("--block-steps", type=int, help="steps per block (default: per algorithm)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--width-floor", action="store_true", help="SAC/TD3: time train() of the Gaussian, a Gaussian as wide as PFPN, PFPN"
+    )
+    parser.add_argument("--rounds", type=int, default=10, help="--width-floor: timed rounds")
+    parser.add_argument("--gradient-steps", type=int, default=60, help="--width-floor: gradient steps per round")
     args = parser.parse_args(argv)
+    if args.width_floor and args.algo == "ppo":
+        parser.error("--width-floor is for the off-policy actors: --algo sac or td3")
     th.set_num_threads(1)
     load = os.getloadavg()[0]
     start = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+    if args.width_floor:
+        print_width_floor(args, load, start)
+        return
     parts = step_breakdown(args.algo, args.env, args.particles, args.train_steps, args.blocks, args.block_steps, args.seed)
     train_steps, blocks, block_steps = (
         given if given is not None else default
@@ -61,6 +76,27 @@ def main(argv: list[str] | None = None) -> None:
         print(f"| {part} | {gauss[part]:.0f} | {pfpn[part]:.0f} | {pfpn[part] - gauss[part]:+.0f} |")
     print("")
     print(f"PFPN / Gaussian steps/s: {gauss['total'] / pfpn['total']:.3f}")
+
+
+def print_width_floor(args: argparse.Namespace, load: float, start: str) -> None:
+    """Run :func:`sb3_pfpn.costs.width_floor` and print its table."""
+    train_steps = args.train_steps if args.train_steps is not None else BREAKDOWN_DEFAULTS[args.algo][0]
+    us = width_floor(args.algo, args.env, args.particles, train_steps, args.rounds, args.gradient_steps, args.seed)
+    name = f"pfpn{args.particles}"
+    print(
+        f"- {args.algo.upper()} train() on {args.env}, started {start}; 1-min load average before: {load:.2f}; "
+        f"{args.rounds} alternated rounds of {args.gradient_steps} gradient steps each, after {train_steps} untimed steps"
+    )
+    print("")
+    print("| model | µs per gradient step (median) | vs the Gaussian |")
+    print("|---|---|---|")
+    print(f"| gaussian | {us['gaussian']:.0f} | 1.000 |")
+    widened = "gaussian, output layers as wide as PFPN's logits layer (m * n outputs in all)"
+    print(f"| {widened} | {us['widened']:.0f} | {us['gaussian'] / us['widened']:.3f} |")
+    print(f"| {name} | {us[name]:.0f} | {us['gaussian'] / us[name]:.3f} |")
+    print("")
+    extra = us[name] - us["gaussian"]
+    print(f"PFPN's extra {extra:+.0f} µs: the layer's width {us['width']:+.0f}, the mixture's own work {us['mixture']:+.0f}")
 
 
 if __name__ == "__main__":

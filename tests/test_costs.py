@@ -8,9 +8,19 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch as th
 from gymnasium.utils.env_checker import check_env
 
-from sb3_pfpn.costs import CostConfig, SyntheticEnv, run_config, sac_actor_call_times, sac_step_breakdown, step_breakdown
+from sb3_pfpn.costs import (
+    CostConfig,
+    SyntheticEnv,
+    run_config,
+    sac_actor_call_times,
+    sac_step_breakdown,
+    step_breakdown,
+    widen_gaussian_actor,
+    width_floor,
+)
 
 
 def test_synthetic_env_is_valid() -> None:
@@ -118,3 +128,71 @@ def test_profile_step_script_prints_the_td3_table(capsys: pytest.CaptureFixture[
     table = capsys.readouterr().out
     assert "TD3 on Pendulum-v1" in table and "2 x 25 timed steps each, after 30 untimed" in table
     assert "| actor_target_forward |" in table and "pfpn3 µs/step" in table and "PFPN / Gaussian steps/s:" in table
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_width_floor_times_three_real_models(algo: str) -> None:
+    """Tiny real runs on Pendulum-v1: the three models timed, the two differences add up to PFPN's extra."""
+    us = width_floor(algo, "Pendulum-v1", n_particles=3, train_steps=40, rounds=2, gradient_steps=4)
+    assert set(us) == {"gaussian", "widened", "pfpn3", "width", "mixture"}
+    assert all(us[k] > 0 for k in ("gaussian", "widened", "pfpn3"))
+    assert us["width"] + us["mixture"] == pytest.approx(us["pfpn3"] - us["gaussian"])
+    with pytest.raises(ValueError, match="algo must be 'sac' or 'td3'"):
+        width_floor("ppo", "Pendulum-v1")
+    with pytest.raises(ValueError, match="rounds must be >= 1"):
+        width_floor(algo, "Pendulum-v1", rounds=0)
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_widened_gaussian_actor_is_as_wide_as_the_logits_layer_and_still_acts(algo: str) -> None:
+    from sb3_pfpn.throughput import build_model, make_configs
+
+    model, _ = build_model(algo, "Pendulum-v1", make_configs([3])[0], seed=0, overrides={"learning_starts": 10})
+    widen_gaussian_actor(model, 6)
+    wide = [mod for mod in model.actor.modules() if isinstance(mod, th.nn.Linear) and mod.out_features in (3, 6)]
+    assert sum(mod.out_features for mod in wide) == 6  # SAC: two layers of 3, TD3: one of 6 (m = 1, n = 6)
+    optimized = {id(p) for group in model.actor.optimizer.param_groups for p in group["params"]}
+    assert all(id(p) in optimized for p in model.actor.parameters())
+    model.learn(30)  # acts and trains with the widened layers
+    action, _ = model.predict(model.env.reset(), deterministic=True)
+    assert action.shape == (1, 1)
+    if algo == "td3":
+        for a, b in zip(model.actor.parameters(), model.actor_target.parameters(), strict=True):
+            assert a.shape == b.shape
+    with pytest.raises(ValueError, match="width must be at least"):
+        widen_gaussian_actor(model, 1)
+    pfpn, _ = build_model(algo, "Pendulum-v1", make_configs([3])[1], seed=0)
+    with pytest.raises(ValueError, match="Gaussian MlpPolicy"):
+        widen_gaussian_actor(pfpn, 6)
+
+
+def test_profile_step_script_prints_the_width_floor_table(capsys: pytest.CaptureFixture[str]) -> None:
+    script = Path(__file__).resolve().parents[1] / "scripts" / "profile_step.py"
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("profile_step_width", script)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.main(
+        [
+            "--algo",
+            "sac",
+            "--env",
+            "Pendulum-v1",
+            "--particles",
+            "3",
+            "--train-steps",
+            "30",
+            "--width-floor",
+            "--rounds",
+            "2",
+            "--gradient-steps",
+            "3",
+        ]
+    )
+    table = capsys.readouterr().out
+    assert "SAC train() on Pendulum-v1" in table and "as wide as PFPN's logits layer" in table
+    assert "| pfpn3 |" in table and "the layer's width" in table
+    with pytest.raises(SystemExit):
+        module.main(["--algo", "ppo", "--width-floor"])
