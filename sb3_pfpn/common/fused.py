@@ -246,10 +246,12 @@ def straight_through_sample(
 class _StraightThroughMode(th.autograd.Function):
     @staticmethod
     def forward(ctx: Any, logits: th.Tensor, loc: th.Tensor, squash: bool) -> th.Tensor:
-        w, _ = _softmax_parts(logits)
+        # one max gives the selected particle (the first maximum, as argmax) and the softmax's shift
+        top, k = logits.max(dim=-1, keepdim=True)
+        w = (logits - top).exp_()
+        w = w.div_(w.sum(dim=-1, keepdim=True))
         f = th.tanh(loc) if squash else loc
         f = f.expand(logits.shape)
-        k = logits.argmax(dim=-1, keepdim=True)
         action = f.gather(-1, k).squeeze(-1)
         centred = f - (w * f).sum(dim=-1, keepdim=True)
         ctx.save_for_backward(w, centred, k, action, loc)
