@@ -6,6 +6,7 @@ from __future__ import annotations
 import runpy
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 import torch as th
@@ -21,6 +22,18 @@ from sb3_pfpn.costs import (
     widen_gaussian_actor,
     width_floor,
 )
+
+
+def load_profile_step() -> Any:
+    """``scripts/profile_step.py`` as a module (scripts are not a package)."""
+    import importlib.util
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "profile_step.py"
+    spec = importlib.util.spec_from_file_location("profile_step", script)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def test_synthetic_env_is_valid() -> None:
@@ -117,13 +130,7 @@ def test_step_breakdown_times_td3_and_ppo_steps(algo: str, overrides: dict | Non
 
 
 def test_profile_step_script_prints_the_td3_table(capsys: pytest.CaptureFixture[str]) -> None:
-    script = Path(__file__).resolve().parents[1] / "scripts" / "profile_step.py"
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("profile_step", script)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_profile_step()
     module.main(["--algo", "td3", "--env", "Pendulum-v1", "--particles", "3", "--train-steps", "30", "--blocks", "2"])
     table = capsys.readouterr().out
     assert "TD3 on Pendulum-v1" in table and "2 x 25 timed steps each, after 30 untimed" in table
@@ -167,13 +174,7 @@ def test_widened_gaussian_actor_is_as_wide_as_the_logits_layer_and_still_acts(al
 
 
 def test_profile_step_script_prints_the_width_floor_table(capsys: pytest.CaptureFixture[str]) -> None:
-    script = Path(__file__).resolve().parents[1] / "scripts" / "profile_step.py"
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("profile_step_width", script)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_profile_step()
     module.main(
         [
             "--algo",
