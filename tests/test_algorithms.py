@@ -87,6 +87,34 @@ def test_target_actor_is_mirrored_on_resampling(algo: type) -> None:
     assert seen and all(seen)
 
 
+@pytest.mark.parametrize("algo", [TD3, DDPG])
+def test_deterministic_actor_forward_is_the_mixtures_straight_through_action(algo: type) -> None:
+    """The actor computes its action from the logits directly: the values and the gradients of every
+    actor parameter of ``get_mixture(obs).deterministic_st()``, its no-gradient action (acting, the
+    target's), and while acting the same weights fed to the statistics."""
+    actor = make(algo).policy.actor
+    with th.no_grad():
+        actor.head.logits_net.weight.normal_()  # away from near-uniform weights
+    obs = th.as_tensor(OBS)
+
+    def run(direct: bool) -> tuple[th.Tensor, ...]:
+        action = actor(obs) if direct else actor.get_mixture(obs).deterministic_st()
+        params = [p for p in actor.parameters() if p.requires_grad]
+        coeff = th.linspace(-1.0, 1.0, action.numel()).view_as(action)
+        return action, *th.autograd.grad((coeff * action).sum(), params)
+
+    for ours, plain in zip(run(True), run(False), strict=True):
+        th.testing.assert_close(ours, plain, rtol=1e-5, atol=1e-6)
+    head = actor.head
+    with th.no_grad():
+        th.testing.assert_close(actor(obs), actor.get_mixture(obs).mode)
+        assert head.acted_states == 0  # outside acting nothing is counted
+        with head.tracking():
+            actor(obs)
+        assert head.acted_states == len(obs)
+        th.testing.assert_close(head.weight_max, actor.get_mixture(obs).weights.amax(dim=0))
+
+
 def test_deterministic_actor_has_fixed_stds() -> None:
     model = make(TD3)
     assert "head.log_std" not in dict(model.policy.actor.named_parameters())

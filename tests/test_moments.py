@@ -157,3 +157,47 @@ def test_reference_rule_leaves_moments_stale() -> None:
     for index, state in opt.state_dict()["state"].items():
         for key, value in state.items():
             assert th.equal(value, before[index][key])
+
+
+def test_moment_floor_keeps_weights_bit_identical_and_clears_tiny_moments() -> None:
+    """The post-step floor (ParticleHead.floor_moments) zeroes Adam's first moments of the logits
+    weight under MOMENT_FLOOR: those left by hidden units that died (columns with an exact zero
+    gradient) decay through the subnormal range, which x86 CPUs compute slowly. It must not move
+    any weight: 1000 Adam steps with and without it give bit-identical parameters."""
+    from sb3_pfpn.common.particle_head import MOMENT_FLOOR
+
+    heads = [make_head(), make_head()]
+    opts = [th.optim.Adam(h.parameters(), lr=3e-4) for h in heads]
+    heads[0].attach_moment_floor(opts[0])
+    heads[0].attach_moment_floor(opts[0])  # attached once only
+    assert len(opts[0]._optimizer_step_post_hooks) == 1 and not opts[1]._optimizer_step_post_hooks
+    dead = slice(0, 3)  # latent units that die after step 50: their weight columns get zero gradients
+    tiny_seen = [False, False]
+    for step in range(1000):
+        g = th.Generator().manual_seed(step)
+        latent, coeff = th.randn(32, LATENT, generator=g), th.randn(32, M * N, generator=g)
+        if step >= 50:
+            latent[:, dead] = 0.0
+        for k, (head, opt) in enumerate(zip(heads, opts, strict=True)):
+            opt.zero_grad()
+            (head.logits_net(latent) * coeff).sum().backward()
+            opt.step()
+            exp_avg = opt.state[head.logits_net.weight]["exp_avg"].abs()
+            tiny_seen[k] |= bool(((exp_avg > 0) & (exp_avg < MOMENT_FLOOR)).any())
+    assert tiny_seen == [False, True]  # the floor cleared what the plain run carried
+    for floored, plain in zip(heads[0].parameters(), heads[1].parameters(), strict=True):
+        assert th.equal(floored, plain)
+
+
+@pytest.mark.parametrize("algo", ["PPO", "TD3"])
+def test_moment_floor_is_attached_when_collecting(algo: str) -> None:
+    """Policies attach the floor to the optimizer holding the logits layer at the first collection."""
+    import stable_baselines3 as sb3
+
+    if algo == "PPO":
+        model = sb3.PPO("PFPNMlpPolicy", "Pendulum-v1", seed=0, n_steps=64, batch_size=32)
+    else:
+        model = sb3.TD3("PFPNMlpPolicy", "Pendulum-v1", seed=0, learning_starts=10, buffer_size=1000)
+    model.learn(70)
+    opt = model.policy.optimizer if algo == "PPO" else model.actor.optimizer
+    assert getattr(opt, "_sb3_pfpn_moment_floor", False) and len(opt._optimizer_step_post_hooks) == 1

@@ -144,10 +144,10 @@ def test_gradient_phase_folds_only_on_policy_heads(squashed: bool) -> None:
     with head.tracking():
         head.observe(ParticleMixture(logits, head.loc, head.std, squash=squashed))
     head.mark_gradient_phase()
-    assert len(head._pending) == (1 if squashed else 0)
+    assert head.queued_states == (5 if squashed else 0)
     assert head.resample_pending.item() == 1.0  # the buffer follows its Python mirror when read
     th.testing.assert_close(head.weight_max, th.softmax(logits, -1).amax(0))  # reading folds the queue
-    assert not head._pending and int(head.n_acted) == 5
+    assert not head.queued_states and int(head.n_acted) == 5
     assert head.maybe_resample() is None and head.resample_pending.item() == 0.0
     head.mark_gradient_phase()
     assert head.state_dict()["resample_pending"].item() == 1.0  # and when saved

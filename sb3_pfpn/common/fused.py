@@ -36,6 +36,7 @@ __all__ = [
     "mixture_log_prob_and_entropy",
     "particle_major",
     "particle_major_noise",
+    "squashed_mode",
     "squashed_sample_log_prob",
     "squashed_sample_log_prob_nograd",
     "squashed_sample_log_prob_nograd_pm",
@@ -279,6 +280,19 @@ def straight_through_mode(logits: th.Tensor, loc: th.Tensor, squash: bool) -> th
     :return: actions, ``(*batch, m)``
     """
     return _StraightThroughMode.apply(logits, loc, squash)
+
+
+@th.no_grad()
+def squashed_mode(logits: th.Tensor, loc: th.Tensor) -> th.Tensor:
+    """``tanh(mu[argmax w])`` without a gradient path (``ParticleMixture(..., squash=True).mode``).
+
+    :param logits: ``(*batch, m, n)``
+    :param loc: pre-tanh particle means, broadcastable to ``logits``
+    :return: actions, ``(*batch, m)``
+    """
+    # max's indices: the first maximum, as argmax, and cheaper on the CPU over a short last axis
+    k = logits.max(dim=-1, keepdim=True).indices
+    return loc.expand(logits.shape).gather(-1, k).squeeze(-1).tanh_()
 
 
 # ----- SAC's actor path: one squashed draw and its log-density in a particle-major layout -------

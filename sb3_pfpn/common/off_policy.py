@@ -142,8 +142,19 @@ class PFPNDeterministicActorMixin(_ParticleActorMixin):
         return data
 
     def forward(self, obs: PyTorchObs) -> th.Tensor:
-        """``tanh(mu[argmax w])`` in ``[-1, 1]``, ``(B, m)``, with the straight-through gradient."""
-        return self.get_mixture(obs).deterministic_st()
+        """``tanh(mu[argmax w])`` in ``[-1, 1]``, ``(B, m)``, with the straight-through gradient.
+
+        The values and gradients of ``get_mixture(obs).deterministic_st()``, from the logits
+        directly: no distribution object on the three per-step calls (acting, the target actor,
+        the actor loss), whose Python work costs more inside ``train()`` than alone.
+        """
+        features = self.extract_features(obs, self.features_extractor)  # type: ignore[attr-defined]
+        head = self.head
+        logits = head(self.latent_pi(features))
+        head.observe_logits(logits)  # acting: the weights feed the statistics (a no-op otherwise)
+        if th.is_grad_enabled() and (logits.requires_grad or head.loc.requires_grad):
+            return fused.straight_through_mode(logits, head.loc, squash=True)
+        return fused.squashed_mode(logits, head.loc)
 
 
 class PFPNOffPolicyMixin:

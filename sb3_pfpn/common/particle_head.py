@@ -25,7 +25,7 @@ import numpy as np
 import torch as th
 from torch import nn
 
-from sb3_pfpn.common.mixture import ParticleMixture
+from sb3_pfpn.common.mixture import ParticleMixture, softmax
 
 __all__ = [
     "RESAMPLE_TARGETS",
@@ -52,6 +52,9 @@ RESAMPLE_CRITERIA = ("max", "mean")
 #: ``"mean"`` (ours: the weight-averaged particle action ``sum_k w_k f(mu_k)``) or ``"density"``
 #: (ours: the particle mean where the mixture density is highest).
 DETERMINISTIC_ACTIONS = ("top", "mean", "density")
+#: Adam-family first moments (``exp_avg``) of the logits weight smaller than this in magnitude
+#: are set to 0 after every optimizer step on the CPU (:meth:`ParticleHead.floor_moments`).
+MOMENT_FLOOR = 1e-30
 
 
 @dataclass
@@ -164,8 +167,10 @@ class ParticleHead(nn.Module):
 
     #: Buffers that pending acted states fold into; reading one first folds them (see :meth:`flush_statistics`).
     _STAT_BUFFERS = frozenset({"weight_max", "weight_sum", "n_acted", "log_entropy_sum", "log_spread_sum", "log_states"})
-    #: Pending acted-state batches after which :meth:`observe` folds them anyway (bounds the memory held).
+    #: Queued acted states after which :meth:`observe` folds them anyway.
     MAX_PENDING = 4096
+    #: Floats the acted-state queue holds at most (4 MiB of float32): large ``m * n`` get fewer rows.
+    QUEUE_FLOATS = 1 << 20
 
     def __init__(
         self,
@@ -230,10 +235,12 @@ class ParticleHead(nn.Module):
         # Plain (non-Module) state, kept in dicts: nn.Module.__setattr__ is slow on the per-step path.
         self._flags = {"tracking": False}
         self._count = {"acted": 0, "resampled": 0, "pending": 0, "logged_resampled": 0}
-        # Weights of acted states not yet folded into the statistics, ``(B, m, n)`` each: the
-        # parameters do not change while collecting, so one batched pass per rollout replaces
-        # the per-step reductions.
-        self._pending: list[th.Tensor] = []
+        # Weights of acted states not yet folded into the statistics: the first
+        # ``_count["queued"]`` rows of ``_queue`` ``(capacity, m, n)``, allocated at the first
+        # acting step. The parameters do not change while collecting, so one batched pass per
+        # rollout replaces the per-step reductions.
+        self._count["queued"] = 0
+        self.__dict__["_queue"] = None
 
     def extra_repr(self) -> str:
         """The particle layout and the resampling settings, for ``print(model.policy)``."""
@@ -305,33 +312,81 @@ class ParticleHead(nn.Module):
         finally:
             self._flags["tracking"] = False
 
+    @property
+    def queued_states(self) -> int:
+        """Acted states whose weights are queued, not yet folded into the statistics."""
+        return self._count["queued"]
+
     def observe(self, mixture: ParticleMixture) -> None:
         """Queue a mixture's weights as acted states when inside :meth:`tracking` (else no-op).
 
-        The weights (already computed to act) are kept by reference and folded into the
-        statistics in one batched pass (:meth:`flush_statistics`) at the next gradient phase or
-        read of the statistics.
+        The weights (already computed to act) are copied into a preallocated queue and folded
+        into the statistics in one batched pass (:meth:`flush_statistics`) at the next gradient
+        phase (on-policy heads), a read of the statistics, or when the queue is full.
 
         :param mixture: the mixture the policy is about to act with, batch ``(B,)``
         """
         if self._flags["tracking"]:
             weights = mixture.weights.detach()
-            self._pending.append(weights)
+            if weights.dim() != 3:
+                weights = weights.reshape(-1, self.action_dim, self.n_particles)
             self._count["acted"] += weights.shape[0]
-            if len(self._pending) >= self.MAX_PENDING:
-                self.flush_statistics()
+            self._enqueue(weights)
+
+    def observe_logits(self, logits: th.Tensor) -> None:
+        """:meth:`observe` from the logits ``(B, m, n)`` of the mixture acted with (no distribution object).
+
+        :param logits: the logits the policy is about to act with
+        """
+        if self._flags["tracking"]:
+            weights = softmax(logits.detach())
+            if weights.dim() != 3:
+                weights = weights.reshape(-1, self.action_dim, self.n_particles)
+            self._count["acted"] += weights.shape[0]
+            self._enqueue(weights)
+
+    def _enqueue(self, weights: th.Tensor) -> None:
+        """Copy ``(B, m, n)`` weights into the queue (a fixed tensor, so acting allocates nothing that outlives the step).
+
+        Keeping each step's weights tensor alive until the fold instead (a list of references)
+        pinned thousands of small blocks across the heap that ``train()``'s temporaries are
+        carved from: measured on TD3, 7-14 page faults per ``learn()`` step against ~1 for the
+        Gaussian, and none with this queue.
+        """
+        queue = self.__dict__["_queue"]
+        used, rows = self._count["queued"], weights.shape[0]
+        if queue is None or queue.dtype != weights.dtype or queue.device != weights.device:
+            self.flush_statistics()
+            capacity = max(1, min(self.MAX_PENDING, self.QUEUE_FLOATS // (self.action_dim * self.n_particles)))
+            with th.inference_mode(False):  # a normal tensor, also when acting under inference mode
+                queue = th.empty((capacity, self.action_dim, self.n_particles), dtype=weights.dtype, device=weights.device)
+            self.__dict__["_queue"] = queue
+            used = 0
+        if used + rows > queue.shape[0]:
+            self.flush_statistics()
+            used = 0
+            if rows > queue.shape[0]:  # more states than the queue holds: fold them at once
+                self._fold(weights)
+                return
+        queue[used : used + rows] = weights
+        self._count["queued"] = used + rows
 
     @th.no_grad()
     def flush_statistics(self) -> None:
         """Fold the queued acted states into the running max / sum of the weights (one batched pass)."""
-        pending = self.__dict__.get("_pending")
-        if not pending:
+        used = self._count["queued"]
+        if not used:
             return
+        self._count["queued"] = 0
+        self._fold(self.__dict__["_queue"][:used])
+
+    @th.no_grad()
+    def _fold(self, w: th.Tensor) -> None:
+        """Fold acted states' weights ``(B, m, n)`` into the statistics (``n_acted`` is already counted)."""
         buffers = self._buffers
-        w = th.cat(pending) if len(pending) > 1 else pending[0]  # (B, m, n)
-        pending.clear()
         weight_max, weight_sum = buffers["weight_max"], buffers["weight_sum"]
         assert weight_max is not None and weight_sum is not None
+        w = w.to(weight_max.device)  # a no-op unless the head moved since the states were queued
         th.maximum(weight_max, w.amax(dim=0), out=weight_max)
         weight_sum.add_(w.sum(dim=0))
         self._set_counter("n_acted", self._count["acted"])
@@ -353,9 +408,9 @@ class ParticleHead(nn.Module):
 
         :param weights: weights of the acted states, ``(B, m, n)``
         """
-        self._pending.append(weights.detach())
-        self._count["acted"] += weights.shape[0]
         self.flush_statistics()
+        self._count["acted"] += weights.shape[0]
+        self._fold(weights.detach())
 
     def _set_counter(self, name: str, value: float) -> None:
         buffer = self._buffers[name]
@@ -364,7 +419,7 @@ class ParticleHead(nn.Module):
 
     def reset_statistics(self) -> None:
         """Forget the weight statistics and the acted-state counter."""
-        self._pending.clear()
+        self._count["queued"] = 0
         self.weight_max.zero_()
         self.weight_sum.zero_()
         self._count["acted"] = 0
@@ -411,7 +466,7 @@ class ParticleHead(nn.Module):
         super()._save_to_state_dict(destination, prefix, keep_vars)
 
     def _load_from_state_dict(self, state_dict: Mapping[str, Any], prefix: str, *args: Any, **kwargs: Any) -> None:
-        self._pending.clear()
+        self._count["queued"] = 0
         # Models saved before the counters became float64 hold long/bool tensors: cast them.
         for name in ("n_acted", "n_resampled", "resample_pending"):
             key = prefix + name
@@ -443,15 +498,59 @@ class ParticleHead(nn.Module):
         """Resample if enabled, a gradient phase ran since the last collection, and the
         interval has passed. Call only at the start of a collection phase.
 
+        It also attaches :meth:`floor_moments` to ``optimizer`` (once per optimizer).
+
         :param optimizer: optimizer whose moments of rewritten entries are set
         :return: what was rewritten, or None when no resampling was due
         """
+        if optimizer is not None and not getattr(optimizer, "_sb3_pfpn_moment_floor", False):
+            self.attach_moment_floor(optimizer)
         if not self._count["pending"]:
             return None
         self._count["pending"] = 0
         if not self.resample or self._count["acted"] < self.resample_interval:
             return None
         return self.resample_particles(optimizer)
+
+    def attach_moment_floor(self, optimizer: th.optim.Optimizer) -> None:
+        """Run :meth:`floor_moments` after every step of ``optimizer`` (a step post-hook, attached once).
+
+        :param optimizer: the optimizer holding this head's logits layer
+        """
+        if getattr(optimizer, "_sb3_pfpn_moment_floor", False):
+            return
+        optimizer.register_step_post_hook(lambda opt, args, kwargs: self.floor_moments(opt))
+        optimizer._sb3_pfpn_moment_floor = True  # type: ignore[attr-defined]  # an instance flag: a recreated optimizer gets its own hook
+
+    @th.no_grad()
+    def floor_moments(self, optimizer: th.optim.Optimizer) -> None:
+        """Set the logits weight's Adam-family first moments below :data:`MOMENT_FLOOR` to 0 (CPU only).
+
+        Hidden units that are dead (ReLU output 0 in every state of a batch) give their column of
+        the logits weight an exact zero gradient, so those entries of ``exp_avg`` decay
+        geometrically (x0.9 per step) towards 0. On their way they pass through magnitudes where
+        Adam's update ``-lr * exp_avg / denom`` has subnormal intermediates, which x86 CPUs handle
+        in microcode, many times slower than normal floats: measured on the moments of a TD3 PFPN logits
+        layer (60 x 256) after 1500 steps, Adam's ``addcdiv_`` took 72 µs, and 7 µs with subnormals
+        flushed (``torch.set_flush_denormal``). The logits layer is ``n`` times wider
+        than a Gaussian's output layer, so it has ``n`` times as many such entries.
+
+        Flooring them changes no parameter: an update from ``|exp_avg| < 1e-30`` is at most
+        ``lr * 1e-30 / eps`` (Adam's default ``eps = 1e-8``), below half a float32 ulp of any weight larger than
+        ~1e-16 in magnitude, and the next moment differs from the unfloored one by less than that.
+        ``tests/test_moments.py`` checks that 1000 Adam steps give bit-identical weights.
+        NaN and infinite moments are left as they are. Set :data:`MOMENT_FLOOR` to 0 to turn it off.
+
+        :param optimizer: the optimizer that just stepped
+        """
+        floor = MOMENT_FLOOR
+        weight = self.logits_net.weight
+        state = optimizer.state.get(weight)
+        if not floor or not state:
+            return
+        exp_avg = state.get("exp_avg")
+        if isinstance(exp_avg, th.Tensor) and exp_avg.device.type == "cpu" and exp_avg.shape == weight.shape:
+            exp_avg.mul_(exp_avg.abs().ge_(floor))  # 1 or 0 per entry; NaN * 0 stays NaN
 
     def _revived_loc(self, old_loc: th.Tensor, old_log_std: th.Tensor, targets: th.Tensor, i: int) -> th.Tensor:
         """New means of the particles reviving next to ``targets`` of dimension ``i``, ``(len(targets),)``."""
