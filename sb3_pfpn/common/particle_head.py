@@ -524,7 +524,7 @@ class ParticleHead(nn.Module):
 
     @th.no_grad()
     def floor_moments(self, optimizer: th.optim.Optimizer) -> None:
-        """Set the logits weight's Adam-family first moments below :data:`MOMENT_FLOOR` to 0 (CPU only).
+        """Set the logits weight's Adam-family first moments below ``MOMENT_FLOOR`` to 0 (CPU only).
 
         Hidden units that are dead (ReLU output 0 in every state of a batch) give their column of
         the logits weight an exact zero gradient, so those entries of ``exp_avg`` decay
@@ -539,7 +539,8 @@ class ParticleHead(nn.Module):
         ``lr * 1e-30 / eps`` (Adam's default ``eps = 1e-8``), below half a float32 ulp of any weight larger than
         ~1e-16 in magnitude, and the next moment differs from the unfloored one by less than that.
         ``tests/test_moments.py`` checks that 1000 Adam steps give bit-identical weights.
-        NaN and infinite moments are left as they are. Set :data:`MOMENT_FLOOR` to 0 to turn it off.
+        NaN and infinite moments are left as they are. Set
+        :data:`~sb3_pfpn.common.particle_head.MOMENT_FLOOR` to 0 to turn it off.
 
         :param optimizer: the optimizer that just stepped
         """
