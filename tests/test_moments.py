@@ -201,3 +201,8 @@ def test_moment_floor_is_attached_when_collecting(algo: str) -> None:
     model.learn(70)
     opt = model.policy.optimizer if algo == "PPO" else model.actor.optimizer
     assert getattr(opt, "_sb3_pfpn_moment_floor", False) and len(opt._optimizer_step_post_hooks) == 1
+
+
+def test_moment_floor_refuses_what_is_not_an_optimizer() -> None:
+    with pytest.raises(TypeError, match="needs a torch.optim.Optimizer, got dict"):
+        make_head().attach_moment_floor({})  # type: ignore[arg-type]

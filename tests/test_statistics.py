@@ -151,3 +151,16 @@ def test_gradient_phase_folds_only_on_policy_heads(squashed: bool) -> None:
     assert head.maybe_resample() is None and head.resample_pending.item() == 0.0
     head.mark_gradient_phase()
     assert head.state_dict()["resample_pending"].item() == 1.0  # and when saved
+
+
+def test_acted_state_weights_of_another_layout_are_refused() -> None:
+    """Weights that are not ``(*batch, m, n)`` for the head (e.g. transposed particle-major ones) are
+    refused with the expected layout, not reshaped into the wrong particles; nothing is counted."""
+    head = ParticleHead(4, np.zeros((2, 3)), np.ones((2, 3)))
+    with pytest.raises(ValueError, match=r"must be \(\*batch, 2, 3\) for this head, got \(5, 3, 2\)"):
+        head.update_statistics(th.full((5, 3, 2), 1 / 3))
+    with head.tracking(), pytest.raises(ValueError, match=r"got \(3, 2, 5\)"):
+        head.observe_logits(th.zeros(3, 2, 5))
+    assert head.acted_states == 0 and head.queued_states == 0
+    head.update_statistics(th.full((4, 5, 2, 3), 1 / 3))  # any batch shape in front
+    assert head.acted_states == 20 and int(head.n_acted) == 20

@@ -282,7 +282,6 @@ def straight_through_mode(logits: th.Tensor, loc: th.Tensor, squash: bool) -> th
     return _StraightThroughMode.apply(logits, loc, squash)
 
 
-@th.no_grad()
 def squashed_mode(logits: th.Tensor, loc: th.Tensor) -> th.Tensor:
     """``tanh(mu[argmax w])`` without a gradient path (``ParticleMixture(..., squash=True).mode``).
 
@@ -291,8 +290,8 @@ def squashed_mode(logits: th.Tensor, loc: th.Tensor) -> th.Tensor:
     :return: actions, ``(*batch, m)``
     """
     # max's indices: the first maximum, as argmax, and cheaper on the CPU over a short last axis
-    k = logits.max(dim=-1, keepdim=True).indices
-    return loc.expand(logits.shape).gather(-1, k).squeeze(-1).tanh_()
+    k = logits.max(dim=-1, keepdim=True).indices  # an index: no gradient path through the logits
+    return loc.detach().expand(logits.shape).gather(-1, k).squeeze(-1).tanh_()
 
 
 # ----- SAC's actor path: one squashed draw and its log-density in a particle-major layout -------

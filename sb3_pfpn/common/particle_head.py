@@ -327,11 +327,7 @@ class ParticleHead(nn.Module):
         :param mixture: the mixture the policy is about to act with, batch ``(B,)``
         """
         if self._flags["tracking"]:
-            weights = mixture.weights.detach()
-            if weights.dim() != 3:
-                weights = weights.reshape(-1, self.action_dim, self.n_particles)
-            self._count["acted"] += weights.shape[0]
-            self._enqueue(weights)
+            self._enqueue(mixture.weights)
 
     def observe_logits(self, logits: th.Tensor) -> None:
         """:meth:`observe` from the logits ``(B, m, n)`` of the mixture acted with (no distribution object).
@@ -339,27 +335,31 @@ class ParticleHead(nn.Module):
         :param logits: the logits the policy is about to act with
         """
         if self._flags["tracking"]:
-            weights = softmax(logits.detach())
-            if weights.dim() != 3:
-                weights = weights.reshape(-1, self.action_dim, self.n_particles)
-            self._count["acted"] += weights.shape[0]
-            self._enqueue(weights)
+            self._enqueue(softmax(logits.detach()))
 
     def _enqueue(self, weights: th.Tensor) -> None:
-        """Copy ``(B, m, n)`` weights into the queue (a fixed tensor, so acting allocates nothing that outlives the step).
+        """Count acted states' weights ``(*batch, m, n)`` and copy them into the queue.
 
+        The queue is one fixed tensor, so acting allocates nothing that outlives the step.
         Keeping each step's weights tensor alive until the fold instead (a list of references)
         pinned thousands of small blocks across the heap that ``train()``'s temporaries are
         carved from: measured on TD3, 7-14 page faults per ``learn()`` step against ~1 for the
         Gaussian, and none with this queue.
         """
+        m, n = self.action_dim, self.n_particles
+        if weights.shape[-2:] != (m, n):
+            raise ValueError(f"acted-state weights must be (*batch, {m}, {n}) for this head, got {tuple(weights.shape)}")
+        weights = weights.detach()
+        if weights.dim() != 3:
+            weights = weights.reshape(-1, m, n)
         queue = self.__dict__["_queue"]
         used, rows = self._count["queued"], weights.shape[0]
+        self._count["acted"] += rows
         if queue is None or queue.dtype != weights.dtype or queue.device != weights.device:
             self.flush_statistics()
-            capacity = max(1, min(self.MAX_PENDING, self.QUEUE_FLOATS // (self.action_dim * self.n_particles)))
+            capacity = max(1, min(self.MAX_PENDING, self.QUEUE_FLOATS // (m * n)))
             with th.inference_mode(False):  # a normal tensor, also when acting under inference mode
-                queue = th.empty((capacity, self.action_dim, self.n_particles), dtype=weights.dtype, device=weights.device)
+                queue = th.empty((capacity, m, n), dtype=weights.dtype, device=weights.device)
             self.__dict__["_queue"] = queue
             used = 0
         if used + rows > queue.shape[0]:
@@ -408,9 +408,8 @@ class ParticleHead(nn.Module):
 
         :param weights: weights of the acted states, ``(B, m, n)``
         """
+        self._enqueue(weights)
         self.flush_statistics()
-        self._count["acted"] += weights.shape[0]
-        self._fold(weights.detach())
 
     def _set_counter(self, name: str, value: float) -> None:
         buffer = self._buffers[name]
@@ -517,6 +516,8 @@ class ParticleHead(nn.Module):
 
         :param optimizer: the optimizer holding this head's logits layer
         """
+        if not isinstance(optimizer, th.optim.Optimizer):
+            raise TypeError(f"attach_moment_floor needs a torch.optim.Optimizer, got {type(optimizer).__name__}")
         if getattr(optimizer, "_sb3_pfpn_moment_floor", False):
             return
         optimizer.register_step_post_hook(lambda opt, args, kwargs: self.floor_moments(opt))
