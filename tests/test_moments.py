@@ -204,5 +204,5 @@ def test_moment_floor_is_attached_when_collecting(algo: str) -> None:
 
 
 def test_moment_floor_refuses_what_is_not_an_optimizer() -> None:
-    with pytest.raises(TypeError, match="needs a torch.optim.Optimizer, got dict"):
+    with pytest.raises(TypeError, match=r"needs a torch\.optim\.Optimizer, got dict"):
         make_head().attach_moment_floor({})  # type: ignore[arg-type]
