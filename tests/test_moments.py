@@ -161,10 +161,13 @@ def test_reference_rule_leaves_moments_stale() -> None:
 
 def test_moment_floor_keeps_weights_bit_identical_and_clears_tiny_moments() -> None:
     """The post-step floor (ParticleHead.floor_moments) zeroes Adam's first moments of the logits
-    weight under MOMENT_FLOOR: those left by hidden units that died (columns with an exact zero
-    gradient) decay through the subnormal range, which x86 CPUs compute slowly. It must not move
+    weight under MOMENT_FLOOR every MOMENT_FLOOR_INTERVAL steps: those left by hidden units that
+    died (columns with an exact zero gradient) decay through the subnormal range, which x86 CPUs
+    compute slowly. No moment may reach that range between two passes, and the floor must not move
     any weight: 1000 Adam steps with and without it give bit-identical parameters."""
-    from sb3_pfpn.common.particle_head import MOMENT_FLOOR
+    from sb3_pfpn.common.particle_head import MOMENT_FLOOR, MOMENT_FLOOR_INTERVAL
+
+    subnormal = th.finfo(th.float32).tiny  # the smallest normal float32
 
     heads = [make_head(), make_head()]
     opts = [th.optim.Adam(h.parameters(), lr=3e-4) for h in heads]
@@ -172,7 +175,8 @@ def test_moment_floor_keeps_weights_bit_identical_and_clears_tiny_moments() -> N
     heads[0].attach_moment_floor(opts[0])  # attached once only
     assert len(opts[0]._optimizer_step_post_hooks) == 1 and not opts[1]._optimizer_step_post_hooks
     dead = slice(0, 3)  # latent units that die after step 50: their weight columns get zero gradients
-    tiny_seen = [False, False]
+    tiny_seen = [False, False]  # after a floor pass: a moment under MOMENT_FLOOR
+    subnormal_seen = [False, False]  # after any step: a subnormal moment
     for step in range(1000):
         g = th.Generator().manual_seed(step)
         latent, coeff = th.randn(32, LATENT, generator=g), th.randn(32, M * N, generator=g)
@@ -183,8 +187,11 @@ def test_moment_floor_keeps_weights_bit_identical_and_clears_tiny_moments() -> N
             (head.logits_net(latent) * coeff).sum().backward()
             opt.step()
             exp_avg = opt.state[head.logits_net.weight]["exp_avg"].abs()
-            tiny_seen[k] |= bool(((exp_avg > 0) & (exp_avg < MOMENT_FLOOR)).any())
+            if step % MOMENT_FLOOR_INTERVAL == 0:  # the floor's pass ran after this step
+                tiny_seen[k] |= bool(((exp_avg > 0) & (exp_avg < MOMENT_FLOOR)).any())
+            subnormal_seen[k] |= bool(((exp_avg > 0) & (exp_avg < subnormal)).any())
     assert tiny_seen == [False, True]  # the floor cleared what the plain run carried
+    assert subnormal_seen == [False, True]  # the plain run's moments went subnormal, the floored never
     for floored, plain in zip(heads[0].parameters(), heads[1].parameters(), strict=True):
         assert th.equal(floored, plain)
 

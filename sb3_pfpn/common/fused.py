@@ -73,6 +73,11 @@ def _reduce_to(grad: th.Tensor, like: th.Tensor) -> th.Tensor:
     return grad if grad.shape == like.shape else grad.sum_to_size(like.shape)
 
 
+def _row_starts(m: int, n: int, device: th.device) -> th.Tensor:
+    """``[0, n, 2n, ...]``, ``(m,)``: the flat index of particle 0 of each dimension in an ``(m, n)`` tensor."""
+    return th.arange(0, m * n, n, device=device)
+
+
 def _scatter_to(values: th.Tensor, index: th.Tensor, shape: th.Size, like: th.Tensor) -> th.Tensor:
     """Put ``values`` ``(*batch, m)`` at particle ``index`` ``(*batch, m, 1)`` of ``shape`` and sum to ``like``'s shape.
 
@@ -82,7 +87,7 @@ def _scatter_to(values: th.Tensor, index: th.Tensor, shape: th.Size, like: th.Te
     """
     m, n = shape[-2], shape[-1]
     if like.shape == (m, n) and values.device.type == "cpu":  # index_add_ is not deterministic on CUDA
-        slots = (index.squeeze(-1) + th.arange(m, device=index.device) * n).reshape(-1)  # flat (i, k) per sample
+        slots = (index.squeeze(-1) + _row_starts(m, n, index.device)).reshape(-1)  # flat (i, k) per sample
         out = th.zeros(m * n, dtype=values.dtype, device=values.device)
         return out.index_add_(0, slots, values.reshape(-1)).view(m, n)
     hit = th.zeros(shape, dtype=values.dtype, device=values.device).scatter_(-1, index, values.unsqueeze(-1))
@@ -245,28 +250,34 @@ def straight_through_sample(
 
 
 class _StraightThroughMode(th.autograd.Function):
+    # Forward: the action and the weight-averaged value ``mean = sum_k w_k f_k``; backward:
+    # ``d a / d logits_k = w_k (f_k - mean)`` as ``e_k (f_k - mean) / s`` from the unnormalised
+    # ``e_k = exp(logits_k - max)`` and ``s = sum_k e_k``. Three full-size tensors in all (``e``,
+    # ``e * f`` and the gradient) instead of five: inside ``train()`` each fresh full-size tensor
+    # costs more than its arithmetic.
     @staticmethod
     def forward(ctx: Any, logits: th.Tensor, loc: th.Tensor, squash: bool) -> th.Tensor:
         # one max gives the selected particle (the first maximum, as argmax) and the softmax's shift
         top, k = logits.max(dim=-1, keepdim=True)
-        w = (logits - top).exp_()
-        w = w.div_(w.sum(dim=-1, keepdim=True))
+        e = (logits - top).exp_()
+        s = e.sum(dim=-1, keepdim=True)
         f = th.tanh(loc) if squash else loc
-        f = f.expand(logits.shape)
-        action = f.gather(-1, k).squeeze(-1)
-        centred = f - (w * f).sum(dim=-1, keepdim=True)
-        ctx.save_for_backward(w, centred, k, action, loc)
+        mean = (e * f).sum(dim=-1, keepdim=True).div_(s)
+        action = f.expand(logits.shape).gather(-1, k).squeeze(-1)
+        ctx.save_for_backward(e, s, mean, f, k, action, loc)
         ctx.squash, ctx.shape = squash, logits.shape
         return action
 
     @staticmethod
     @once_differentiable
     def backward(ctx: Any, grad: th.Tensor) -> tuple[th.Tensor | None, ...]:
-        w, centred, k, action, loc = ctx.saved_tensors
-        grad_logits = grad.unsqueeze(-1) * w * centred if ctx.needs_input_grad[0] else None
+        e, s, mean, f, k, action, loc = ctx.saved_tensors
+        grad_logits = None
+        if ctx.needs_input_grad[0]:
+            grad_logits = (f - mean).mul_(e).mul_(grad.unsqueeze(-1) / s)
         grad_loc = None
         if ctx.needs_input_grad[1]:
-            particle = grad * (1.0 - action * action) if ctx.squash else grad
+            particle = th.addcmul(grad, grad * action, action, value=-1.0) if ctx.squash else grad  # g (1 - a^2)
             grad_loc = _scatter_to(particle, k, ctx.shape, loc)
         return grad_logits, grad_loc, None
 

@@ -53,8 +53,14 @@ RESAMPLE_CRITERIA = ("max", "mean")
 #: (ours: the particle mean where the mixture density is highest).
 DETERMINISTIC_ACTIONS = ("top", "mean", "density")
 #: Adam-family first moments (``exp_avg``) of the logits weight smaller than this in magnitude
-#: are set to 0 after every optimizer step on the CPU (:meth:`ParticleHead.floor_moments`).
+#: are set to 0 on the CPU, every :data:`MOMENT_FLOOR_INTERVAL` optimizer steps
+#: (:meth:`ParticleHead.floor_moments`).
 MOMENT_FLOOR = 1e-30
+#: Optimizer steps between two passes of the moment floor. A moment of a dead unit decays by
+#: ``beta1`` per step (Adam's default 0.9), so from just above :data:`MOMENT_FLOOR` it needs ~175
+#: steps to reach the subnormal range (< 1.2e-38): a pass every 16 steps floors it long before
+#: (for any ``beta1 >= 0.32``; a smaller ``beta1`` crosses the subnormal range in a step or two).
+MOMENT_FLOOR_INTERVAL = 16
 
 
 @dataclass
@@ -234,7 +240,7 @@ class ParticleHead(nn.Module):
         self.register_buffer("log_states", th.zeros((), dtype=th.float64), persistent=False)
         # Plain (non-Module) state, kept in dicts: nn.Module.__setattr__ is slow on the per-step path.
         self._flags = {"tracking": False}
-        self._count = {"acted": 0, "resampled": 0, "pending": 0, "logged_resampled": 0}
+        self._count = {"acted": 0, "resampled": 0, "pending": 0, "logged_resampled": 0, "floor_steps": 0}
         # Weights of acted states not yet folded into the statistics: the first
         # ``_count["queued"]`` rows of ``_queue`` ``(capacity, m, n)``, allocated at the first
         # acting step. The parameters do not change while collecting, so one batched pass per
@@ -512,7 +518,7 @@ class ParticleHead(nn.Module):
         return self.resample_particles(optimizer)
 
     def attach_moment_floor(self, optimizer: th.optim.Optimizer) -> None:
-        """Run :meth:`floor_moments` after every step of ``optimizer`` (a step post-hook, attached once).
+        """Run :meth:`floor_moments` after the steps of ``optimizer`` (a step post-hook, attached once).
 
         :param optimizer: the optimizer holding this head's logits layer
         """
@@ -526,6 +532,9 @@ class ParticleHead(nn.Module):
     @th.no_grad()
     def floor_moments(self, optimizer: th.optim.Optimizer) -> None:
         """Set the logits weight's Adam-family first moments below ``MOMENT_FLOOR`` to 0 (CPU only).
+
+        Called after every step of the optimizer; it works on every :data:`MOMENT_FLOOR_INTERVAL`-th
+        call (the first included) and returns at once on the others.
 
         Hidden units that are dead (ReLU output 0 in every state of a batch) give their column of
         the logits weight an exact zero gradient, so those entries of ``exp_avg`` decay
@@ -545,7 +554,11 @@ class ParticleHead(nn.Module):
 
         :param optimizer: the optimizer that just stepped
         """
+        calls = self._count["floor_steps"]
+        self._count["floor_steps"] = calls + 1
         floor = MOMENT_FLOOR
+        if calls % MOMENT_FLOOR_INTERVAL:
+            return
         weight = self.logits_net.weight
         state = optimizer.state.get(weight)
         if not floor or not state:
