@@ -355,7 +355,14 @@ def markdown(
             f"| {row['median_steps_per_cpu_s']:.0f} "
             f"| {row['predict_det_median_us']:.0f} | {row['predict_stoch_median_us']:.0f} |"
         )
-    lines += ["", "Raw timings: the JSON file of the same name.", ""]
+    exact = ", ".join(
+        f"{row['config']} {row['ratio_of_medians']:.4f} (paired {row['paired_ratio_median']:.4f})"
+        for row in rows
+        if row["config"] != "gaussian"
+    )
+    # the columns round to two decimals, so a 0.9296 prints as 0.93: compare targets with these
+    lines += ["", f"PFPN/Gaussian ratio of medians to four decimals: {exact}.", ""]
+    lines += ["Raw timings: the JSON file of the same name.", ""]
     return "\n".join(lines)
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import torch as th
 
-from sb3_pfpn.throughput import BenchSettings, make_configs, summarize
+from sb3_pfpn.throughput import BenchSettings, make_configs, markdown, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -54,6 +54,18 @@ def test_summary_ratios_on_hand_numbers() -> None:
     assert pfpn["ratio_of_medians"] == pytest.approx(60.0 / 80.0)
     assert pfpn["paired_ratio_median"] == pytest.approx(0.9)  # 0.9, 0.9, 0.75
     assert (pfpn["paired_ratio_min"], pfpn["paired_ratio_max"]) == (pytest.approx(0.75), pytest.approx(0.9))
+
+
+def test_table_gives_the_ratio_unrounded_below_the_two_decimal_columns() -> None:
+    """A ratio of 0.9296 prints as 0.93 in the table's columns; the line under it tells it from a 0.93 target."""
+    configs = make_configs([10])
+    runs = [_run("gaussian", 0, 100.0), _run("pfpn10", 0, 92.96)]
+    rows = summarize(runs, configs)
+    info = dict.fromkeys(["command", "date", "cpu_model", "cpu_count", "platform", "python", "torch"], "x")
+    info.update(dict.fromkeys(["stable_baselines3", "gymnasium", "sb3_pfpn"], "x"))
+    table = markdown(BenchSettings(algo="sac", particles=(10,), repeats=1), "Pendulum-v1", info, rows, [0.5])
+    assert "| 0.93 |" in table
+    assert "ratio of medians to four decimals: pfpn10 0.9296 (paired 0.9296)." in table
 
 
 @pytest.mark.parametrize("block", [None, 10])
