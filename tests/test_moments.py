@@ -210,6 +210,28 @@ def test_moment_floor_is_attached_when_collecting(algo: str) -> None:
     assert getattr(opt, "_sb3_pfpn_moment_floor", False) and len(opt._optimizer_step_post_hooks) == 1
 
 
+def test_moment_floor_runs_every_interval_steps_and_refuses_a_bad_interval(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The pass works on calls 0, I, 2I, ... of the hook and returns at once on the others."""
+    import sb3_pfpn.common.particle_head as particle_head
+
+    head = make_head()
+    opt = th.optim.Adam(head.parameters(), lr=3e-4)
+    head.logits_net(th.randn(4, LATENT)).sum().backward()
+    opt.step()  # Adam's state exists; no hook attached: the calls below are the only passes
+    exp_avg = opt.state[head.logits_net.weight]["exp_avg"]
+    monkeypatch.setattr(particle_head, "MOMENT_FLOOR_INTERVAL", 3)
+    cleared = []
+    for _ in range(7):
+        exp_avg[0, 0] = 1e-35
+        head.floor_moments(opt)
+        cleared.append(exp_avg[0, 0].item() == 0.0)
+    assert cleared == [True, False, False, True, False, False, True]
+    for bad in (0, 2.5):
+        monkeypatch.setattr(particle_head, "MOMENT_FLOOR_INTERVAL", bad)
+        with pytest.raises(ValueError, match=r"MOMENT_FLOOR_INTERVAL must be an integer >= 1 .*\.MOMENT_FLOOR = 0"):
+            head.floor_moments(opt)
+
+
 def test_moment_floor_refuses_what_is_not_an_optimizer() -> None:
     with pytest.raises(TypeError, match=r"needs a torch\.optim\.Optimizer, got dict"):
         make_head().attach_moment_floor({})  # type: ignore[arg-type]

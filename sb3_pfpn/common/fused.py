@@ -73,11 +73,6 @@ def _reduce_to(grad: th.Tensor, like: th.Tensor) -> th.Tensor:
     return grad if grad.shape == like.shape else grad.sum_to_size(like.shape)
 
 
-def _row_starts(m: int, n: int, device: th.device) -> th.Tensor:
-    """``[0, n, 2n, ...]``, ``(m,)``: the flat index of particle 0 of each dimension in an ``(m, n)`` tensor."""
-    return th.arange(0, m * n, n, device=device)
-
-
 def _scatter_to(values: th.Tensor, index: th.Tensor, shape: th.Size, like: th.Tensor) -> th.Tensor:
     """Put ``values`` ``(*batch, m)`` at particle ``index`` ``(*batch, m, 1)`` of ``shape`` and sum to ``like``'s shape.
 
@@ -87,7 +82,7 @@ def _scatter_to(values: th.Tensor, index: th.Tensor, shape: th.Size, like: th.Te
     """
     m, n = shape[-2], shape[-1]
     if like.shape == (m, n) and values.device.type == "cpu":  # index_add_ is not deterministic on CUDA
-        slots = (index.squeeze(-1) + _row_starts(m, n, index.device)).reshape(-1)  # flat (i, k) per sample
+        slots = (index.squeeze(-1) + th.arange(0, m * n, n, device=index.device)).reshape(-1)  # flat (i, k)
         out = th.zeros(m * n, dtype=values.dtype, device=values.device)
         return out.index_add_(0, slots, values.reshape(-1)).view(m, n)
     hit = th.zeros(shape, dtype=values.dtype, device=values.device).scatter_(-1, index, values.unsqueeze(-1))

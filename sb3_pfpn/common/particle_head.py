@@ -554,11 +554,16 @@ class ParticleHead(nn.Module):
 
         :param optimizer: the optimizer that just stepped
         """
-        calls = self._count["floor_steps"]
+        calls, interval = self._count["floor_steps"], MOMENT_FLOOR_INTERVAL
+        if not (isinstance(interval, int) and interval >= 1):
+            raise ValueError(
+                f"MOMENT_FLOOR_INTERVAL must be an integer >= 1 (optimizer steps between two floor passes), got "
+                f"{interval!r}; to turn the floor off set sb3_pfpn.common.particle_head.MOMENT_FLOOR = 0"
+            )
         self._count["floor_steps"] = calls + 1
-        floor = MOMENT_FLOOR
-        if calls % MOMENT_FLOOR_INTERVAL:
+        if calls % interval:
             return
+        floor = MOMENT_FLOOR
         weight = self.logits_net.weight
         state = optimizer.state.get(weight)
         if not floor or not state:
