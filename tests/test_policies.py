@@ -94,6 +94,78 @@ def test_forward_scores_its_draw_and_predict_only_samples() -> None:
     np.testing.assert_allclose(predicted, np.clip(actions.numpy(), -1.0, 1.0), rtol=1e-6)
 
 
+class _Collector:
+    """Stands in for an SB3 algorithm at its acting call: ``collect_rollouts`` calling ``self.policy(obs)``.
+
+    The policy tells acting steps apart by this caller (``called_from_collection``); the real
+    collection path is also run by ``test_resampling_in_ppo_keeps_every_rollout_consistent``.
+    """
+
+    def __init__(self, policy: PFPNActorCriticPolicy) -> None:
+        self.policy = policy
+
+    def collect_rollouts(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        with th.no_grad():
+            return self.policy(obs)
+
+
+def test_collection_step_draws_and_scores_without_a_mixture_object() -> None:
+    """An acting step inside collect_rollouts: the draw of ParticleMixture.sample for one seed, scored
+    exactly, the weights queued as acted states; the mixture object is built only when asked for."""
+    policy = make_policy(spaces.Box(-1.0, 1.0, (4,)), n_particles=6)
+    with th.no_grad():
+        policy.action_net.logits_net.weight.normal_()  # away from uniform
+    policy.set_training_mode(False)
+    obs = th.randn(8, 5)
+    head, dist = policy.action_net, policy.action_dist
+    queued = head.queued_states
+    th.manual_seed(3)
+    actions, _, log_prob = _Collector(policy).collect_rollouts(obs)
+    assert head.queued_states == queued + 8
+    assert dist._mixture is None and dist._draw is not None  # no mixture object on the acting path
+    with th.no_grad():
+        reference = policy.get_distribution(obs).distribution
+        th.manual_seed(3)
+        th.testing.assert_close(actions, reference.sample(), rtol=0, atol=0)
+        th.testing.assert_close(log_prob, reference.log_prob(actions))
+    # the acting step's distribution, once asked for, is the same mixture
+    policy.set_training_mode(False)
+    th.manual_seed(4)
+    _Collector(policy).collect_rollouts(obs)
+    acting = dist.distribution  # built now, from the step's parameters
+    with th.no_grad():
+        full = policy.get_distribution(obs)
+    th.testing.assert_close(acting.weights, full.distribution.weights)
+    th.testing.assert_close(dist.entropy(), full.entropy())
+    th.testing.assert_close(dist.mode(), full.mode())
+
+
+def test_collection_step_score_is_not_reused_for_another_tensor() -> None:
+    policy = make_policy(spaces.Box(-1.0, 1.0, (3,)))
+    policy.set_training_mode(False)
+    obs = th.randn(5, 5)
+    _, _, log_prob = _Collector(policy).collect_rollouts(obs)
+    dist = policy.action_dist
+    assert dist._draw is not None
+    actions = dist._draw[0]  # the draw itself (forward returns a reshaped view of it)
+    assert dist.log_prob(actions).requires_grad  # with gradients enabled: the density pass, not the score
+    other = actions.clone()
+    with th.no_grad():
+        assert dist.log_prob(actions) is log_prob
+        assert dist.log_prob(other) is not log_prob
+        th.testing.assert_close(dist.log_prob(other), log_prob)
+        moved = dist.log_prob(other + 0.3)
+        th.testing.assert_close(moved, policy.get_distribution(obs).log_prob(other + 0.3))
+        assert not th.allclose(moved, log_prob)
+
+
+def test_acting_distribution_refuses_squashed_mixtures() -> None:
+    from sb3_pfpn.common.distributions import PFPNDistribution
+
+    with pytest.raises(ValueError, match="unsquashed"):
+        PFPNDistribution(2, squash=True).acting_distribution(th.zeros(1, 2, 3), th.zeros(2, 3), th.zeros(2, 3))
+
+
 def test_deterministic_predict_is_the_argmax_particle_clipped() -> None:
     policy = make_policy(spaces.Box(-0.5, 0.5, (3,)), action_range=(-2.0, 2.0), n_particles=9)
     with th.no_grad():

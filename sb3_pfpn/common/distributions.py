@@ -7,7 +7,7 @@ from typing import TypeVar
 import torch as th
 from stable_baselines3.common.distributions import Distribution
 
-from sb3_pfpn.common.mixture import ParticleMixture
+from sb3_pfpn.common.mixture import ParticleMixture, _version, log_softmax, scored_draw
 
 __all__ = ["PFPNDistribution"]
 
@@ -25,7 +25,6 @@ class PFPNDistribution(Distribution):
     :param squash: ``tanh``-squash every particle (off-policy actors)
     """
 
-    distribution: ParticleMixture
     #: The rule of :meth:`mode` (the policy copies its head's ``deterministic_action`` here).
     deterministic_action: str = "top"
     #: Whether :meth:`sample` also scores its draw for the :meth:`log_prob` call that follows
@@ -36,6 +35,29 @@ class PFPNDistribution(Distribution):
         super().__init__()
         self.action_dim = action_dim
         self.squash = squash
+        self._mixture: ParticleMixture | None = None
+        # One acting step's mixture, not built (see :meth:`acting_distribution`): the logits, the
+        # log-weights and weights, the particle means and log-stds.
+        self._acting: tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor, th.Tensor] | None = None
+        # The last scored draw of an acting step: (the tensor, its version, its log-density).
+        self._draw: tuple[th.Tensor, int | None, th.Tensor] | None = None
+
+    @property
+    def distribution(self) -> ParticleMixture:
+        """The current :class:`~sb3_pfpn.common.mixture.ParticleMixture` (built on first use after an acting step)."""
+        mixture = self._mixture
+        if mixture is None:
+            if self._acting is None:
+                raise AttributeError("no mixture yet: call proba_distribution (or the policy) first")
+            logits, log_weights, weights, loc, log_std = self._acting
+            mixture = ParticleMixture(logits, loc, log_std.exp(), squash=self.squash, log_scale=log_std)
+            mixture._log_weights, mixture._weights = log_weights, weights
+            self._mixture = mixture
+        return mixture
+
+    @distribution.setter
+    def distribution(self, mixture: ParticleMixture) -> None:
+        self._mixture, self._acting, self._draw = mixture, None, None
 
     def proba_distribution_net(self, *args, **kwargs) -> None:  # type: ignore[override]
         """Not used: the policy builds a ``ParticleHead`` (it needs the action bounds)."""
@@ -59,8 +81,33 @@ class PFPNDistribution(Distribution):
         self.distribution = ParticleMixture(logits, loc, log_std.exp(), squash=self.squash, log_scale=log_std)
         return self
 
+    def acting_distribution(self, logits: th.Tensor, loc: th.Tensor, log_std: th.Tensor) -> th.Tensor:
+        """Set the unsquashed mixture of one acting step (no gradient) without building the mixture object.
+
+        SB3's ``forward`` then samples and scores: :meth:`sample` draws and scores in one pass
+        (:func:`~sb3_pfpn.common.mixture.scored_draw`, the draws of ``ParticleMixture.sample``) and
+        :meth:`log_prob` of the returned tensor gives that score. Anything else (``mode``,
+        ``entropy``, ``distribution``) builds the mixture from these parameters first. At one
+        state the Python of the mixture object and its methods costs as much as the tensor work.
+
+        :param logits: ``(B, m, n)``
+        :param loc: particle means ``(m, n)``, used as they are (no copy: the step uses them at once)
+        :param log_std: particle log-stds ``(m, n)``
+        :return: the weights ``(B, m, n)`` (for the acted-state statistics)
+        """
+        if self.squash:
+            raise ValueError("acting_distribution is the unsquashed (on-policy) acting path; use proba_distribution")
+        log_weights = log_softmax(logits)
+        weights = log_weights.exp()
+        self._mixture, self._draw = None, None
+        self._acting = (logits, log_weights, weights, loc, log_std)
+        return weights
+
     def log_prob(self, actions: th.Tensor) -> th.Tensor:
         """Exact mixture log-density of raw actions ``(B, m)`` -> ``(B,)``."""
+        draw = self._draw
+        if draw is not None and actions is draw[0] and _version(actions) == draw[1] and not th.is_grad_enabled():
+            return draw[2]  # the acting step's draw, scored when it was drawn
         return self.distribution.log_prob(actions)
 
     def entropy(self) -> th.Tensor:
@@ -70,6 +117,12 @@ class PFPNDistribution(Distribution):
     def sample(self) -> th.Tensor:
         """A stochastic action ``(B, m)``; scored in the same pass while :attr:`score_draws` is set."""
         if self.score_draws:
+            acting = self._acting
+            if acting is not None and not th.is_grad_enabled():
+                _, log_weights, weights, loc, log_std = acting
+                x, log_prob = scored_draw(log_weights, weights, loc, log_std.exp(), log_std)
+                self._draw = (x, _version(x), log_prob)
+                return x
             return self.distribution.sample_scored()
         return self.distribution.sample()
 

@@ -26,7 +26,7 @@ from torch.distributions import Distribution, constraints, register_kl
 from sb3_pfpn.common import fused
 from sb3_pfpn.common.fused import tanh_log_det_jacobian
 
-__all__ = ["ParticleMixture", "kl_particle_mixtures", "log_softmax", "softmax", "tanh_log_det_jacobian"]
+__all__ = ["ParticleMixture", "kl_particle_mixtures", "log_softmax", "scored_draw", "softmax", "tanh_log_det_jacobian"]
 
 _EMPTY = th.Size()
 #: What torch's ``Distribution`` methods accept as a shape.
@@ -70,6 +70,43 @@ def softmax(x: th.Tensor) -> th.Tensor:
         return F.softmax(x, dim=-1)
     e = (x - x.detach().amax(dim=-1, keepdim=True)).exp()
     return e / e.sum(dim=-1, keepdim=True)
+
+
+def scored_draw(
+    log_weights: th.Tensor, weights: th.Tensor, loc: th.Tensor, scale: th.Tensor, log_scale: th.Tensor
+) -> tuple[th.Tensor, th.Tensor]:
+    """A no-gradient draw of the unsquashed mixture and its exact log-density, in one pass.
+
+    The draw of :meth:`ParticleMixture.sample` (the same values for one seed: the uniforms of
+    the inverse-CDF particle draw first, then one normal per dimension); its score reuses the
+    draw's weights. Written as one function with the tensors passed in: at one acting state the
+    Python around a dozen small tensor operations costs as much as the operations.
+
+    :param log_weights: normalised log-weights, ``(*batch, m, n)``
+    :param weights: their ``exp``, ``(*batch, m, n)``
+    :param loc: particle means, broadcastable to the weights (``(m, n)``)
+    :param scale: particle stds, same
+    :param log_scale: ``log(scale)``, same
+    :return: the draw ``(*batch, m)`` and its log-density ``(*batch,)``
+    """
+    n = weights.shape[-1]
+    cdf = weights.detach().cumsum(dim=-1)
+    u = th.rand((*cdf.shape[:-1], 1), dtype=cdf.dtype, device=cdf.device)
+    # the first index whose cdf reaches u; the clamp guards the float round-off of cdf[-1] < 1
+    idx = th.searchsorted(cdf, u).clamp_max_(n - 1)
+    eps = th.randn(idx.shape, dtype=cdf.dtype, device=cdf.device)
+    loc, scale = loc.detach(), scale.detach()
+    if idx.numel() * n < _GATHER_FIRST_NUMEL:
+        x = th.addcmul(loc, scale, eps).gather(-1, idx)
+    else:
+        shape = (*idx.shape[:-1], n)
+        x = th.addcmul(loc.expand(shape).gather(-1, idx), scale.expand(shape).gather(-1, idx), eps)
+    # log w + log N(x; mu, sigma) = log w - log sigma - z^2 / 2 - log(2 pi) / 2, a logsumexp written out
+    z = (x - loc) / scale
+    joint = th.addcmul(log_weights.detach() - log_scale.detach(), z, z, value=-0.5)
+    shift = joint.amax(dim=-1, keepdim=True)
+    log_prob = (joint - shift).exp_().sum(dim=-1).log_().add_(shift.squeeze(-1) - _HALF_LOG_2PI)
+    return x.squeeze(-1), log_prob.sum(dim=-1)
 
 
 class ParticleMixture(Distribution):
@@ -267,10 +304,7 @@ class ParticleMixture(Distribution):
         """
         if self.squash or th.is_grad_enabled():
             return self.sample()
-        idx, eps = self._draw_noise(_EMPTY)
-        x = self._particle_values(idx, eps)  # (*batch, m, 1)
-        log_prob = self._log_prob_nograd(x).sum(dim=-1)
-        x = x.squeeze(-1)
+        x, log_prob = scored_draw(self.log_weights, self.weights, self.loc, self.scale, self.log_scale)
         self._scored = (x, _version(x), log_prob)
         return x
 

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 import torch as th
+import torch.nn.functional as F
 from torch import nn
 
 from sb3_pfpn.common.mixture import ParticleMixture, softmax
@@ -198,6 +199,7 @@ class ParticleHead(nn.Module):
         super().__init__()
         m, n = loc.shape
         self.action_dim, self.n_particles = m, n
+        self._event = th.Size((m, n))  # the last two dimensions of a batch of weights or logits
         self.learn_std = learn_std
         self.resample = resample
         self.resample_interval = resample_interval
@@ -283,7 +285,9 @@ class ParticleHead(nn.Module):
         :param latent: actor latent, ``(B, latent_dim)``
         :return: logits, ``(B, m, n)``
         """
-        return self.logits_net(latent).view(-1, self.action_dim, self.n_particles)
+        # the layer's own call would add a second module call per acting step; it is always a Linear
+        layer = self.logits_net
+        return F.linear(latent, layer.weight, layer.bias).view(-1, self.action_dim, self.n_particles)
 
     def particle_major_logits(self, latent: th.Tensor) -> th.Tensor:
         """The logits of :meth:`forward` in the ``(n, m, B)`` layout of the fused SAC pass.
@@ -335,6 +339,14 @@ class ParticleHead(nn.Module):
         if self._flags["tracking"]:
             self._enqueue(mixture.weights)
 
+    def observe_weights(self, weights: th.Tensor) -> None:
+        """:meth:`observe` from the weights ``(B, m, n)`` of the mixture acted with (no distribution object).
+
+        :param weights: the weights the policy is about to act with
+        """
+        if self._flags["tracking"]:
+            self._enqueue(weights)
+
     def observe_logits(self, logits: th.Tensor) -> None:
         """:meth:`observe` from the logits ``(B, m, n)`` of the mixture acted with (no distribution object).
 
@@ -352,21 +364,18 @@ class ParticleHead(nn.Module):
         carved from: measured on TD3, 7-14 page faults per ``learn()`` step against ~1 for the
         Gaussian, and none with this queue.
         """
-        m, n = self.action_dim, self.n_particles
-        if weights.shape[-2:] != (m, n):
-            raise ValueError(f"acted-state weights must be (*batch, {m}, {n}) for this head, got {tuple(weights.shape)}")
+        shape = weights.shape
+        if shape[-2:] != self._event:
+            m, n = self._event
+            raise ValueError(f"acted-state weights must be (*batch, {m}, {n}) for this head, got {tuple(shape)}")
         weights = weights.detach()
-        if weights.dim() != 3:
-            weights = weights.reshape(-1, m, n)
-        queue = self.__dict__["_queue"]
-        used, rows = self._count["queued"], weights.shape[0]
-        self._count["acted"] += rows
+        if len(shape) != 3:
+            weights = weights.reshape(-1, *self._event)
+        count, queue = self._count, self.__dict__["_queue"]
+        used, rows = count["queued"], weights.shape[0]
+        count["acted"] += rows
         if queue is None or queue.dtype != weights.dtype or queue.device != weights.device:
-            self.flush_statistics()
-            capacity = max(1, min(self.MAX_PENDING, self.QUEUE_FLOATS // (m * n)))
-            with th.inference_mode(False):  # a normal tensor, also when acting under inference mode
-                queue = th.empty((capacity, m, n), dtype=weights.dtype, device=weights.device)
-            self.__dict__["_queue"] = queue
+            queue = self._new_queue(weights)
             used = 0
         if used + rows > queue.shape[0]:
             self.flush_statistics()
@@ -374,8 +383,18 @@ class ParticleHead(nn.Module):
             if rows > queue.shape[0]:  # more states than the queue holds: fold them at once
                 self._fold(weights)
                 return
-        queue[used : used + rows] = weights
-        self._count["queued"] = used + rows
+        queue.narrow(0, used, rows).copy_(weights)  # cheaper than a slice assignment
+        count["queued"] = used + rows
+
+    def _new_queue(self, weights: th.Tensor) -> th.Tensor:
+        """Fold what is queued and allocate the queue for weights of this dtype and device."""
+        self.flush_statistics()
+        m, n = self._event
+        capacity = max(1, min(self.MAX_PENDING, self.QUEUE_FLOATS // (m * n)))
+        with th.inference_mode(False):  # a normal tensor, also when acting under inference mode
+            queue = th.empty((capacity, m, n), dtype=weights.dtype, device=weights.device)
+        self.__dict__["_queue"] = queue
+        return queue
 
     @th.no_grad()
     def flush_statistics(self) -> None:

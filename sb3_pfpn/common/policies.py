@@ -126,12 +126,18 @@ class PFPNOnPolicyMixin:
 
     def _get_action_dist_from_latent(self, latent_pi: th.Tensor) -> PFPNDistribution:
         """The particle mixture for the actor latent ``(B, latent_dim_pi)``."""
-        logits = self.action_net(latent_pi)
+        head, dist = self.action_net, self.action_dist
+        logits = head(latent_pi)
+        dist.deterministic_action = head.deterministic_action
+        grad = th.is_grad_enabled()
+        if head._flags["tracking"] and not grad:
+            # an acting step of collect_rollouts: no mixture object, SB3's forward samples and scores next
+            head.observe_weights(dist.acting_distribution(logits, head.loc, head.log_std))
+            return dist
         # Only a distribution built without gradient in a gradient phase is kept for later (TRPO's old policy).
-        keep = self.training and not th.is_grad_enabled()  # type: ignore[attr-defined]
-        dist = self.action_dist.proba_distribution(logits, self.action_net.loc, self.action_net.log_std, copy_particles=keep)
-        dist.deterministic_action = self.action_net.deterministic_action
-        self.action_net.observe(dist.distribution)
+        keep = self.training and not grad  # type: ignore[attr-defined]
+        dist.proba_distribution(logits, head.loc, head.log_std, copy_particles=keep)
+        head.observe(dist.distribution)
         return dist
 
     def forward(self, *args: Any, **kwargs: Any) -> Any:
