@@ -72,6 +72,44 @@ def softmax(x: th.Tensor) -> th.Tensor:
     return e / e.sum(dim=-1, keepdim=True)
 
 
+def _inverse_cdf_indices(weights: th.Tensor, sample_shape: _Shape = _EMPTY) -> th.Tensor:
+    """Inverse-CDF particle indices, ``(*sample_shape, *batch, m, 1)``, from weights ``(*batch, m, n)`` (no gradient)."""
+    cdf = weights.detach().cumsum(dim=-1)
+    shape = th.Size(sample_shape) + cdf.shape[:-1] + (1,)
+    u = th.rand(shape, dtype=cdf.dtype, device=cdf.device)
+    if len(sample_shape):
+        cdf = cdf.expand(*shape[:-1], cdf.shape[-1])
+    # the first index whose cdf reaches u; the clamp guards the float round-off of cdf[-1] < 1
+    return th.searchsorted(cdf.contiguous(), u).clamp_max_(cdf.shape[-1] - 1)
+
+
+def _particle_values(loc: th.Tensor, scale: th.Tensor, idx: th.Tensor, eps: th.Tensor, n: int) -> th.Tensor:
+    """``mu_k + sigma_k * eps`` of the particles ``idx`` among ``n``, ``(..., m, 1)`` (no gradient).
+
+    Small draws (acting: a few states) broadcast the normals over every particle and keep the chosen
+    one, fewer tensor operations than gathering the chosen means and stds first; large ones (a
+    replay minibatch) gather first. Both give the same values.
+    """
+    loc, scale = loc.detach(), scale.detach()
+    if idx.numel() * n < _GATHER_FIRST_NUMEL:
+        return th.addcmul(loc, scale, eps).gather(-1, idx)
+    shape = (*idx.shape[:-1], n)
+    return th.addcmul(loc.expand(shape).gather(-1, idx), scale.expand(shape).gather(-1, idx), eps)
+
+
+def _log_density_nograd(
+    log_weights: th.Tensor, loc: th.Tensor, scale: th.Tensor, log_scale: th.Tensor, x: th.Tensor
+) -> th.Tensor:
+    """Per-dimension log-density of the unsquashed mixture at ``x`` ``(*batch, m, 1)`` -> ``(*batch, m)`` (no gradient)."""
+    # log w + log N(x; mu, sigma) = log w - log sigma - z^2 / 2 - log(2 pi) / 2
+    z = (x - loc.detach()) / scale.detach()
+    joint = th.addcmul(log_weights.detach() - log_scale.detach(), z, z, value=-0.5)
+    # logsumexp written out: torch's kernel guards infinities with a dozen extra small ops (the
+    # joint is finite here), which costs more than the rest of the score at acting batch sizes
+    shift = joint.amax(dim=-1, keepdim=True)
+    return (joint - shift).exp_().sum(dim=-1).log_().add_(shift.squeeze(-1) - _HALF_LOG_2PI)
+
+
 def scored_draw(
     log_weights: th.Tensor, weights: th.Tensor, loc: th.Tensor, scale: th.Tensor, log_scale: th.Tensor
 ) -> tuple[th.Tensor, th.Tensor]:
@@ -79,8 +117,8 @@ def scored_draw(
 
     The draw of :meth:`ParticleMixture.sample` (the same values for one seed: the uniforms of
     the inverse-CDF particle draw first, then one normal per dimension); its score reuses the
-    draw's weights. Written as one function with the tensors passed in: at one acting state the
-    Python around a dozen small tensor operations costs as much as the operations.
+    draw's weights. A function of the tensors, not a method: at one acting state the Python of a
+    distribution object around the dozen small tensor operations costs as much as the operations.
 
     :param log_weights: normalised log-weights, ``(*batch, m, n)``
     :param weights: their ``exp``, ``(*batch, m, n)``
@@ -89,24 +127,10 @@ def scored_draw(
     :param log_scale: ``log(scale)``, same
     :return: the draw ``(*batch, m)`` and its log-density ``(*batch,)``
     """
-    n = weights.shape[-1]
-    cdf = weights.detach().cumsum(dim=-1)
-    u = th.rand((*cdf.shape[:-1], 1), dtype=cdf.dtype, device=cdf.device)
-    # the first index whose cdf reaches u; the clamp guards the float round-off of cdf[-1] < 1
-    idx = th.searchsorted(cdf, u).clamp_max_(n - 1)
-    eps = th.randn(idx.shape, dtype=cdf.dtype, device=cdf.device)
-    loc, scale = loc.detach(), scale.detach()
-    if idx.numel() * n < _GATHER_FIRST_NUMEL:
-        x = th.addcmul(loc, scale, eps).gather(-1, idx)
-    else:
-        shape = (*idx.shape[:-1], n)
-        x = th.addcmul(loc.expand(shape).gather(-1, idx), scale.expand(shape).gather(-1, idx), eps)
-    # log w + log N(x; mu, sigma) = log w - log sigma - z^2 / 2 - log(2 pi) / 2, a logsumexp written out
-    z = (x - loc) / scale
-    joint = th.addcmul(log_weights.detach() - log_scale.detach(), z, z, value=-0.5)
-    shift = joint.amax(dim=-1, keepdim=True)
-    log_prob = (joint - shift).exp_().sum(dim=-1).log_().add_(shift.squeeze(-1) - _HALF_LOG_2PI)
-    return x.squeeze(-1), log_prob.sum(dim=-1)
+    idx = _inverse_cdf_indices(weights)
+    eps = th.randn(idx.shape, dtype=weights.dtype, device=weights.device)
+    x = _particle_values(loc, scale, idx, eps, weights.shape[-1])
+    return x.squeeze(-1), _log_density_nograd(log_weights, loc, scale, log_scale, x).sum(dim=-1)
 
 
 class ParticleMixture(Distribution):
@@ -251,13 +275,7 @@ class ParticleMixture(Distribution):
 
     def _draw_indices(self, sample_shape: _Shape) -> th.Tensor:
         """Inverse-CDF particle indices, ``(*sample_shape, *batch, m, 1)`` (no gradient)."""
-        cdf = self.weights.detach().cumsum(dim=-1)
-        shape = th.Size(sample_shape) + cdf.shape[:-1] + (1,)
-        u = th.rand(shape, dtype=cdf.dtype, device=cdf.device)
-        if len(sample_shape):
-            cdf = cdf.expand(*shape[:-1], self.n_particles)
-        # the first index whose cdf reaches u; the clamp guards the float round-off of cdf[-1] < 1
-        return th.searchsorted(cdf.contiguous(), u).clamp_max_(self.n_particles - 1)
+        return _inverse_cdf_indices(self.weights, sample_shape)
 
     def sample_pre_tanh(self, sample_shape: _Shape = _EMPTY) -> th.Tensor:
         """Draw the pre-tanh value: particle ``k ~ Cat(w)``, then ``mu_k + sigma_k * eps``.
@@ -281,11 +299,7 @@ class ParticleMixture(Distribution):
 
     def _particle_values(self, idx: th.Tensor, eps: th.Tensor) -> th.Tensor:
         """``mu_k + sigma_k * eps`` of the particles ``idx``, ``(..., m, 1)`` (no gradient)."""
-        loc, scale = self.loc.detach(), self.scale.detach()
-        if idx.numel() * self.n_particles < _GATHER_FIRST_NUMEL:
-            return th.addcmul(loc, scale, eps).gather(-1, idx)
-        shape = (*idx.shape[:-1], self.n_particles)
-        return th.addcmul(loc.expand(shape).gather(-1, idx), scale.expand(shape).gather(-1, idx), eps)
+        return _particle_values(self.loc, self.scale, idx, eps, self.n_particles)
 
     def sample(self, sample_shape: _Shape = _EMPTY) -> th.Tensor:
         """Draw actions, ``(*sample_shape, *batch, m)`` (``tanh``-ed when squashed)."""
@@ -310,12 +324,7 @@ class ParticleMixture(Distribution):
 
     def _log_prob_nograd(self, x: th.Tensor) -> th.Tensor:
         """Per-dimension log-density of the unsquashed mixture at ``x`` ``(*batch, m, 1)``, reusing the weights."""
-        z = (x - self.loc) / self.scale
-        joint = th.addcmul(self.log_weights - self.log_scale, z, z, value=-0.5)
-        # logsumexp written out: torch's kernel guards infinities with a dozen extra small ops (the
-        # joint is finite here), which costs more than the rest of the score at acting batch sizes
-        shift = joint.amax(dim=-1, keepdim=True)
-        return (joint - shift).exp_().sum(dim=-1).log_().add_(shift.squeeze(-1) - _HALF_LOG_2PI)
+        return _log_density_nograd(self.log_weights, self.loc, self.scale, self.log_scale, x)
 
     def rsample_with_pre_tanh(self, sample_shape: _Shape = _EMPTY, temperature: float = 1.0) -> tuple[th.Tensor, th.Tensor]:
         """Reparameterised draw: Gumbel-softmax, hard forward, straight-through backward.
