@@ -206,6 +206,21 @@ def test_draw_with_gradients_enabled_is_scored_with_gradients() -> None:
     th.testing.assert_close(log_prob, _torch_mixture(logits, loc, scale).log_prob(action))
 
 
+def test_scored_draw_is_sample_and_its_score_and_refuses_mismatched_shapes() -> None:
+    logits, loc, scale = random_params(6, 3, 5, seed=9)
+    mixture = ParticleMixture(logits, loc, scale)
+    th.manual_seed(12)
+    with th.no_grad():
+        action, log_prob = mixture_module.scored_draw(mixture.log_weights, mixture.weights, loc, scale, scale.log())
+        th.manual_seed(12)
+        th.testing.assert_close(action, mixture.sample(), rtol=0, atol=0)
+    th.testing.assert_close(log_prob, _torch_mixture(logits, loc, scale).log_prob(action))
+    with pytest.raises(ValueError, match=r"n = 5 on their last axis; got .* loc \(3, 4\)"):
+        mixture_module.scored_draw(mixture.log_weights, mixture.weights, loc[:, :4], scale, scale.log())
+    with pytest.raises(ValueError, match="log_weights and weights of one shape"):
+        mixture_module.scored_draw(mixture.log_weights[:2], mixture.weights, loc, scale, scale.log())
+
+
 def test_small_and_large_draws_give_the_same_values_for_one_seed(monkeypatch: pytest.MonkeyPatch) -> None:
     """Acting-size draws broadcast one normal over the particles, replay-size draws gather first:
     the same uniforms and normals, so the same values (``sample``, ``sample_pre_tanh`` and

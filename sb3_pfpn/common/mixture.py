@@ -127,9 +127,16 @@ def scored_draw(
     :param log_scale: ``log(scale)``, same
     :return: the draw ``(*batch, m)`` and its log-density ``(*batch,)``
     """
+    n = weights.shape[-1]
+    if log_weights.shape != weights.shape or not loc.shape[-1] == scale.shape[-1] == log_scale.shape[-1] == n:
+        raise ValueError(
+            f"scored_draw needs log_weights and weights of one shape (*batch, m, n) and particles with n = {n} "
+            f"on their last axis; got log_weights {tuple(log_weights.shape)}, weights {tuple(weights.shape)}, loc "
+            f"{tuple(loc.shape)}, scale {tuple(scale.shape)}, log_scale {tuple(log_scale.shape)}"
+        )
     idx = _inverse_cdf_indices(weights)
     eps = th.randn(idx.shape, dtype=weights.dtype, device=weights.device)
-    x = _particle_values(loc, scale, idx, eps, weights.shape[-1])
+    x = _particle_values(loc, scale, idx, eps, n)
     return x.squeeze(-1), _log_density_nograd(log_weights, loc, scale, log_scale, x).sum(dim=-1)
 
 
@@ -230,7 +237,7 @@ class ParticleMixture(Distribution):
             self.logits.requires_grad or self.loc.requires_grad or self.log_scale.requires_grad or x.requires_grad
         ):
             # acting (no gradient): reuse the weights the draw already computed, six small ops
-            return self._log_prob_nograd(x.unsqueeze(-1))
+            return _log_density_nograd(self.log_weights, self.loc, self.scale, self.log_scale, x.unsqueeze(-1))
         # one fused pass with a closed-form backward; the weight entropy comes out of it too, for
         # the on-policy losses that ask for it next (weight_entropy)
         log_prob, self._entropy = fused.mixture_log_prob_and_entropy(self.logits, self.loc, self.log_scale, x)
@@ -271,11 +278,7 @@ class ParticleMixture(Distribution):
         :param sample_shape: leading sample shape
         :return: indices, ``(*sample_shape, *batch, m)``
         """
-        return self._draw_indices(sample_shape).squeeze(-1)
-
-    def _draw_indices(self, sample_shape: _Shape) -> th.Tensor:
-        """Inverse-CDF particle indices, ``(*sample_shape, *batch, m, 1)`` (no gradient)."""
-        return _inverse_cdf_indices(self.weights, sample_shape)
+        return _inverse_cdf_indices(self.weights, sample_shape).squeeze(-1)
 
     def sample_pre_tanh(self, sample_shape: _Shape = _EMPTY) -> th.Tensor:
         """Draw the pre-tanh value: particle ``k ~ Cat(w)``, then ``mu_k + sigma_k * eps``.
@@ -289,17 +292,9 @@ class ParticleMixture(Distribution):
         :return: samples, ``(*sample_shape, *batch, m)``
         """
         with th.no_grad():
-            idx, eps = self._draw_noise(sample_shape)
-            return self._particle_values(idx, eps).squeeze(-1)
-
-    def _draw_noise(self, sample_shape: _Shape) -> tuple[th.Tensor, th.Tensor]:
-        """Particle indices and one standard normal per dimension, ``(*sample_shape, *batch, m, 1)`` each."""
-        idx = self._draw_indices(sample_shape)
-        return idx, th.randn(idx.shape, dtype=self.logits.dtype, device=self.logits.device)
-
-    def _particle_values(self, idx: th.Tensor, eps: th.Tensor) -> th.Tensor:
-        """``mu_k + sigma_k * eps`` of the particles ``idx``, ``(..., m, 1)`` (no gradient)."""
-        return _particle_values(self.loc, self.scale, idx, eps, self.n_particles)
+            idx = _inverse_cdf_indices(self.weights, sample_shape)
+            eps = th.randn(idx.shape, dtype=self.logits.dtype, device=self.logits.device)
+            return _particle_values(self.loc, self.scale, idx, eps, self.n_particles).squeeze(-1)
 
     def sample(self, sample_shape: _Shape = _EMPTY) -> th.Tensor:
         """Draw actions, ``(*sample_shape, *batch, m)`` (``tanh``-ed when squashed)."""
@@ -321,10 +316,6 @@ class ParticleMixture(Distribution):
         x, log_prob = scored_draw(self.log_weights, self.weights, self.loc, self.scale, self.log_scale)
         self._scored = (x, _version(x), log_prob)
         return x
-
-    def _log_prob_nograd(self, x: th.Tensor) -> th.Tensor:
-        """Per-dimension log-density of the unsquashed mixture at ``x`` ``(*batch, m, 1)``, reusing the weights."""
-        return _log_density_nograd(self.log_weights, self.loc, self.scale, self.log_scale, x)
 
     def rsample_with_pre_tanh(self, sample_shape: _Shape = _EMPTY, temperature: float = 1.0) -> tuple[th.Tensor, th.Tensor]:
         """Reparameterised draw: Gumbel-softmax, hard forward, straight-through backward.

@@ -199,7 +199,6 @@ class ParticleHead(nn.Module):
         super().__init__()
         m, n = loc.shape
         self.action_dim, self.n_particles = m, n
-        self._event = th.Size((m, n))  # the last two dimensions of a batch of weights or logits
         self.learn_std = learn_std
         self.resample = resample
         self.resample_interval = resample_interval
@@ -364,13 +363,13 @@ class ParticleHead(nn.Module):
         carved from: measured on TD3, 7-14 page faults per ``learn()`` step against ~1 for the
         Gaussian, and none with this queue.
         """
+        m, n = self.action_dim, self.n_particles
         shape = weights.shape
-        if shape[-2:] != self._event:
-            m, n = self._event
+        if shape[-2:] != (m, n):
             raise ValueError(f"acted-state weights must be (*batch, {m}, {n}) for this head, got {tuple(shape)}")
         weights = weights.detach()
         if len(shape) != 3:
-            weights = weights.reshape(-1, *self._event)
+            weights = weights.reshape(-1, m, n)
         count, queue = self._count, self.__dict__["_queue"]
         used, rows = count["queued"], weights.shape[0]
         count["acted"] += rows
@@ -389,7 +388,7 @@ class ParticleHead(nn.Module):
     def _new_queue(self, weights: th.Tensor) -> th.Tensor:
         """Fold what is queued and allocate the queue for weights of this dtype and device."""
         self.flush_statistics()
-        m, n = self._event
+        m, n = self.action_dim, self.n_particles
         capacity = max(1, min(self.MAX_PENDING, self.QUEUE_FLOATS // (m * n)))
         with th.inference_mode(False):  # a normal tensor, also when acting under inference mode
             queue = th.empty((capacity, m, n), dtype=weights.dtype, device=weights.device)
