@@ -19,6 +19,11 @@ Two protocols:
 
 After the timed steps ``predict()`` of one observation is timed ``predict_calls`` times
 (deterministic and stochastic).
+
+One run's ratio moves by several points with the phase of a shared machine. :func:`pool_runs`
+pools the paired per-round ratios of several runs of the same protocol (``scripts/pool_throughput.py``)
+and gives their median with a bootstrap interval that resamples whole runs, so a verdict against
+a target rests on every run taken, not on the one that happened to land in a quiet phase.
 """
 
 from __future__ import annotations
@@ -50,6 +55,8 @@ __all__ = [
     "make_configs",
     "make_env",
     "markdown",
+    "pool_runs",
+    "pooled_markdown",
     "run_once",
     "run_round_interleaved",
     "summarize",
@@ -430,3 +437,131 @@ def _bench_env(env_id: str, settings: BenchSettings, out_dir: str | Path, verbos
     if verbose:
         print(table)
     return data
+
+
+# ----- pooling several runs of one protocol ------------------------------------------------------
+
+#: Settings that must agree for runs to be pooled (``repeats`` and ``seed`` may differ).
+POOL_KEYS: tuple[str, ...] = ("algo", "timesteps", "warmup", "block_steps", "flush_denormal", "algo_kwargs", "net_kwargs")
+
+
+def _paired_ratios(doc: dict[str, Any], config: str, label: str) -> list[float]:
+    """``config`` / Gaussian steps/s per round of one benchmark document, in round order."""
+    by_round: dict[int, dict[str, float]] = {}
+    for run in doc["runs"]:
+        by_round.setdefault(int(run["round"]), {})[run["config"]] = float(run["steps_per_s"])
+    ratios = []
+    for rnd in sorted(by_round):
+        pair = by_round[rnd]
+        if "gaussian" not in pair or config not in pair:
+            raise ValueError(
+                f"{label}: round {rnd} lacks a 'gaussian' or {config!r} run (it has {sorted(pair)}); "
+                "pool only complete benchmark files written by bench_throughput"
+            )
+        ratios.append(pair[config] / pair["gaussian"])
+    return ratios
+
+
+def pool_runs(
+    documents: list[tuple[str, dict[str, Any]]],
+    config: str = "pfpn10",
+    target: float | None = None,
+    n_boot: int = 10_000,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Pool the paired per-round ratios of several benchmark runs of one protocol.
+
+    Every round of every run gives one paired ratio (``config``'s steps/s over the Gaussian's in
+    the same round). The pooled median is the median of all of them; its 95% interval is a
+    percentile bootstrap that draws whole runs with replacement (runs differ more from each other
+    than rounds within a run do, so drawing rounds would give too narrow an interval).
+
+    :param documents: ``(label, document)`` pairs, each a JSON document of :func:`bench_env`
+    :param config: the PFPN config to compare with the Gaussian (``pfpn10``, ...)
+    :param target: a ratio to judge against (``None``: no verdict)
+    :param n_boot: bootstrap resamples
+    :param seed: seed of the bootstrap's generator
+    :return: ``runs`` (label, date, rounds, ratio of medians, paired median per run), ``rounds``,
+        ``pooled_median``, ``ci95`` (low, high), ``runs_at_target`` and ``verdict`` (``met``: the
+        interval's low end at or above ``target``; ``not met``: its high end below; else ``undecided``)
+    :raises ValueError: no documents, a document from another protocol, env or config set, or
+        bad ``n_boot``
+    """
+    if not documents:
+        raise ValueError("pool_runs needs at least one benchmark document")
+    if n_boot < 1:
+        raise ValueError(f"n_boot must be >= 1, got {n_boot}")
+    first_label, first = documents[0]
+    runs, per_run = [], []
+    for label, doc in documents:
+        for key in POOL_KEYS:
+            if doc["settings"].get(key) != first["settings"].get(key):
+                raise ValueError(
+                    f"{label}: setting {key!r} is {doc['settings'].get(key)!r}, but {first_label} has "
+                    f"{first['settings'].get(key)!r}; pool only runs of one protocol"
+                )
+        if doc["env"] != first["env"]:
+            raise ValueError(f"{label}: env {doc['env']!r}, but {first_label} has {first['env']!r}")
+        names = {c["name"] for c in doc["configs"]}
+        if config not in names:
+            raise ValueError(f"{label}: no config {config!r} (it has {sorted(names)}); pass --config")
+        ratios = _paired_ratios(doc, config, label)
+        row = next(r for r in doc["summary"] if r["config"] == config)
+        per_run.append(ratios)
+        runs.append(
+            {
+                "label": label,
+                "date": doc["machine"].get("date", "?"),
+                "rounds": len(ratios),
+                "ratio_of_medians": float(row["ratio_of_medians"]),
+                "paired_median": statistics.median(ratios),
+            }
+        )
+    pooled = [r for ratios in per_run for r in ratios]
+    rng = np.random.default_rng(seed)
+    medians = np.empty(n_boot)
+    for b in range(n_boot):
+        drawn = rng.integers(0, len(per_run), size=len(per_run))
+        medians[b] = np.median(np.concatenate([per_run[i] for i in drawn]))
+    low, high = (float(v) for v in np.percentile(medians, [2.5, 97.5]))
+    result: dict[str, Any] = {
+        "algo": first["settings"]["algo"],
+        "env": first["env"],
+        "config": config,
+        "runs": runs,
+        "rounds": len(pooled),
+        "pooled_median": statistics.median(pooled),
+        "ci95": (low, high),
+        "n_boot": n_boot,
+        "target": target,
+        "runs_at_target": None,
+        "verdict": None,
+    }
+    if target is not None:
+        result["runs_at_target"] = sum(r["ratio_of_medians"] >= target for r in runs)
+        result["verdict"] = "met" if low >= target else "not met" if high < target else "undecided"
+    return result
+
+
+def pooled_markdown(pooled: dict[str, Any]) -> str:
+    """A table of the pooled runs (one row each) and the pooled line under it."""
+    lines = [
+        f"# {pooled['algo'].upper()} on {pooled['env']}: {pooled['config']} / Gaussian over {len(pooled['runs'])} runs",
+        "",
+        "| run | date (UTC) | rounds | ratio of medians | paired median |",
+        "|---|---|---|---|---|",
+    ]
+    for run in pooled["runs"]:
+        ratios = f"{run['ratio_of_medians']:.4f} | {run['paired_median']:.4f}"
+        lines.append(f"| {run['label']} | {run['date']} | {run['rounds']} | {ratios} |")
+    low, high = pooled["ci95"]
+    line = (
+        f"Pooled paired ratio over {pooled['rounds']} rounds: median {pooled['pooled_median']:.4f}, "
+        f"95% interval {low:.4f}-{high:.4f} (bootstrap over runs, {pooled['n_boot']} resamples)"
+    )
+    if pooled["target"] is not None:
+        line += (
+            f"; target {pooled['target']:.2f}: {pooled['verdict']} "
+            f"({pooled['runs_at_target']} of {len(pooled['runs'])} runs at it by the ratio of medians)"
+        )
+    return "\n".join([*lines, "", line + ".", ""])
