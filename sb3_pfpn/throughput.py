@@ -543,11 +543,16 @@ def pool_runs(
     return result
 
 
-def pooled_markdown(pooled: dict[str, Any]) -> str:
-    """A table of the pooled runs (one row each) and the pooled line under it."""
+def pooled_markdown(pooled: dict[str, Any], command: str | None = None) -> str:
+    """A table of the pooled runs (one row each) and the pooled line under it.
+
+    :param pooled: what :func:`pool_runs` returned
+    :param command: the command line that pooled them, printed above the table
+    """
     lines = [
         f"# {pooled['algo'].upper()} on {pooled['env']}: {pooled['config']} / Gaussian over {len(pooled['runs'])} runs",
         "",
+        *([f"- command: `{command}`", ""] if command else []),
         "| run | date (UTC) | rounds | ratio of medians | paired median |",
         "|---|---|---|---|---|",
     ]

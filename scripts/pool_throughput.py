@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
+import sys
 from pathlib import Path
 
 from sb3_pfpn.throughput import pool_runs, pooled_markdown
@@ -38,7 +40,8 @@ def main(argv: list[str] | None = None) -> None:
             documents.append((path.stem, json.loads(path.read_text(encoding="utf-8"))))
         except (OSError, json.JSONDecodeError) as err:
             raise SystemExit(f"{path}: not a readable bench_throughput JSON file ({err})") from err
-    table = pooled_markdown(pool_runs(documents, config=args.config, target=args.target, n_boot=args.n_boot))
+    pooled = pool_runs(documents, config=args.config, target=args.target, n_boot=args.n_boot)
+    table = pooled_markdown(pooled, command=shlex.join(["python", *sys.argv]))
     print(table)
     if args.out is not None:
         args.out.write_text(table, encoding="utf-8")

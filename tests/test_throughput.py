@@ -169,6 +169,7 @@ def test_pool_script_on_real_benchmark_files(tmp_path: Path, monkeypatch: pytest
     ]  # one round each: the pooled median is the mean of the two
     assert f"median {sum(ratios) / 2:.4f}" in table
     assert "Pooled paired ratio over 2 rounds" in table and "target 0.50:" in table
+    assert "- command: `python " in table and "pool_throughput.py " in table and "--target 0.5" in table
     (tmp_path / "broken.json").write_text("{not json")
     monkeypatch.setattr(sys, "argv", ["pool_throughput.py", str(tmp_path / "broken.json")])
     with pytest.raises(SystemExit, match=r"broken\.json: not a readable bench_throughput JSON file"):
