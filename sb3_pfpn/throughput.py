@@ -441,6 +441,8 @@ def _bench_env(env_id: str, settings: BenchSettings, out_dir: str | Path, verbos
 
 # ----- pooling several runs of one protocol ------------------------------------------------------
 
+#: Top-level keys of a :func:`bench_env` document that pooling reads.
+DOCUMENT_KEYS: tuple[str, ...] = ("env", "machine", "settings", "configs", "summary", "runs")
 #: Settings that must agree for runs to be pooled (``repeats`` and ``seed`` may differ).
 POOL_KEYS: tuple[str, ...] = ("algo", "timesteps", "warmup", "block_steps", "flush_denormal", "algo_kwargs", "net_kwargs")
 
@@ -484,16 +486,19 @@ def pool_runs(
     :return: ``runs`` (label, date, rounds, ratio of medians, paired median per run), ``rounds``,
         ``pooled_median``, ``ci95`` (low, high), ``runs_at_target`` and ``verdict`` (``met``: the
         interval's low end at or above ``target``; ``not met``: its high end below; else ``undecided``)
-    :raises ValueError: no documents, a document from another protocol, env or config set, or
-        bad ``n_boot``
+    :raises ValueError: no documents, a document that is not a benchmark's, one from another
+        protocol, env or config set, or bad ``n_boot``
     """
     if not documents:
         raise ValueError("pool_runs needs at least one benchmark document")
     if n_boot < 1:
         raise ValueError(f"n_boot must be >= 1, got {n_boot}")
-    first_label, first = documents[0]
     runs, per_run = [], []
+    first_label, first = documents[0]
     for label, doc in documents:
+        missing = [key for key in DOCUMENT_KEYS if not isinstance(doc, dict) or key not in doc]
+        if missing:
+            raise ValueError(f"{label}: not a bench_throughput JSON document (no {', '.join(missing)})")
         for key in POOL_KEYS:
             if doc["settings"].get(key) != first["settings"].get(key):
                 raise ValueError(

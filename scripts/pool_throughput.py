@@ -40,7 +40,10 @@ def main(argv: list[str] | None = None) -> None:
             documents.append((path.stem, json.loads(path.read_text(encoding="utf-8"))))
         except (OSError, json.JSONDecodeError) as err:
             raise SystemExit(f"{path}: not a readable bench_throughput JSON file ({err})") from err
-    pooled = pool_runs(documents, config=args.config, target=args.target, n_boot=args.n_boot)
+    try:
+        pooled = pool_runs(documents, config=args.config, target=args.target, n_boot=args.n_boot)
+    except ValueError as err:  # files that do not pool: the message names the file and the fix
+        raise SystemExit(str(err)) from err
     table = pooled_markdown(pooled, command=shlex.join(["python", *sys.argv]))
     print(table)
     if args.out is not None:

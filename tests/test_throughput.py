@@ -137,6 +137,8 @@ def test_pool_gives_the_median_of_every_round_and_a_run_bootstrap_interval() -> 
         ({**_document([(1.0, 1.0)]), "env": "Pendulum-v1"}, "b: env 'Pendulum-v1'"),
         ({**_document([(1.0, 1.0)]), "configs": [{"name": "gaussian"}]}, r"b: no config 'pfpn10' \(it has \['gaussian'\]\)"),
         ({**_document([(1.0, 1.0)]), "runs": [_run("gaussian", 0, 1.0)]}, "b: round 0 lacks a 'gaussian' or 'pfpn10' run"),
+        ({"env": "HalfCheetahBulletEnv-v0", "runs": []}, "b: not a bench_throughput JSON document .no machine, settings"),
+        ([1, 2], "b: not a bench_throughput JSON document .no env, machine"),
     ],
 )
 def test_pool_refuses_runs_of_another_protocol(second: dict, match: str) -> None:
@@ -170,6 +172,10 @@ def test_pool_script_on_real_benchmark_files(tmp_path: Path, monkeypatch: pytest
     assert f"median {sum(ratios) / 2:.4f}" in table
     assert "Pooled paired ratio over 2 rounds" in table and "target 0.50:" in table
     assert "- command: `python " in table and "pool_throughput.py " in table and "--target 0.5" in table
+    (tmp_path / "other.json").write_text('{"env": "Pendulum-v1"}')
+    monkeypatch.setattr(sys, "argv", ["pool_throughput.py", files[0], str(tmp_path / "other.json"), "--config", "pfpn5"])
+    with pytest.raises(SystemExit, match="other: not a bench_throughput JSON document"):
+        runpy.run_path(str(ROOT / "scripts" / "pool_throughput.py"), run_name="__main__")
     (tmp_path / "broken.json").write_text("{not json")
     monkeypatch.setattr(sys, "argv", ["pool_throughput.py", str(tmp_path / "broken.json")])
     with pytest.raises(SystemExit, match=r"broken\.json: not a readable bench_throughput JSON file"):
