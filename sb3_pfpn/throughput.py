@@ -511,7 +511,9 @@ def pool_runs(
         if config not in names:
             raise ValueError(f"{label}: no config {config!r} (it has {sorted(names)}); pass --config")
         ratios = _paired_ratios(doc, config, label)
-        row = next(r for r in doc["summary"] if r["config"] == config)
+        row = next((r for r in doc["summary"] if r["config"] == config), None)
+        if row is None:
+            raise ValueError(f"{label}: its summary has no row for {config!r}; rewrite it with bench_throughput")
         per_run.append(ratios)
         runs.append(
             {

@@ -139,6 +139,7 @@ def test_pool_gives_the_median_of_every_round_and_a_run_bootstrap_interval() -> 
         ({**_document([(1.0, 1.0)]), "runs": [_run("gaussian", 0, 1.0)]}, "b: round 0 lacks a 'gaussian' or 'pfpn10' run"),
         ({"env": "HalfCheetahBulletEnv-v0", "runs": []}, "b: not a bench_throughput JSON document .no machine, settings"),
         ([1, 2], "b: not a bench_throughput JSON document .no env, machine"),
+        ({**_document([(1.0, 1.0)]), "summary": []}, "b: its summary has no row for 'pfpn10'"),
     ],
 )
 def test_pool_refuses_runs_of_another_protocol(second: dict, match: str) -> None:
