@@ -26,7 +26,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from sb3_pfpn.benchmark.grid import ALGO_SETTINGS, POLICY_FAMILIES, Job
+from sb3_pfpn.benchmark.grid import ALGO_SETTINGS, POLICY_FAMILIES, PROTOCOLS, Job
 
 #: The grid options' defaults (a ``--grid`` file replaces them; an option given as well overrides the file).
 GRID_DEFAULTS: dict[str, Any] = {
@@ -38,6 +38,8 @@ GRID_DEFAULTS: dict[str, Any] = {
     "eval_episodes": 10,
     "n_particles": 10,
     "n_bins": 11,
+    "eval_stochastic": False,
+    "protocol": "benchmark",
 }
 
 
@@ -62,9 +64,28 @@ def _add_job_options(parser: argparse.ArgumentParser, grid: bool = False) -> Non
     parser.add_argument(
         "--n-bins", type=int, default=default("n_bins"), help="DISCRETE bins per action dimension (default 11)"
     )
+    parser.add_argument(
+        "--eval-stochastic",
+        action="store_true",
+        default=default("eval_stochastic"),
+        help="also evaluate the stochastic policy at every eval point",
+    )
+    parser.add_argument(
+        "--protocol",
+        choices=sorted(PROTOCOLS),
+        default=default("protocol"),
+        help="'benchmark' (default: 8 PPO envs, VecNormalize) or 'paper' (the reference's: 1 env, no normalisation)",
+    )
     parser.add_argument("--results", required=not grid, default=None, help="JSONL results file (appended to)")
     parser.add_argument("--save-dir", default=None, help="save every final model (and VecNormalize) under this folder")
     parser.add_argument("--tensorboard", default=None, help="TensorBoard log folder")
+    parser.add_argument(
+        "--checkpoint-dir",
+        default=None,
+        help="resumable runs: a checkpoint per job under this folder every --checkpoint-freq steps; "
+        "a job started again continues from its checkpoint",
+    )
+    parser.add_argument("--checkpoint-freq", type=int, default=100_000, help="env steps between checkpoints (default 100000)")
 
 
 def _add_grid_options(parser: argparse.ArgumentParser) -> None:
@@ -87,7 +108,19 @@ def _grid(args: argparse.Namespace) -> list[Job]:
     """
     from sb3_pfpn.benchmark.gridfile import GridError, check_grid, load_grid
 
-    fields = ("algos", "policies", "envs", "seeds", "timesteps", "eval_freq", "eval_episodes", "n_particles", "n_bins")
+    fields = (
+        "algos",
+        "policies",
+        "envs",
+        "seeds",
+        "timesteps",
+        "eval_freq",
+        "eval_episodes",
+        "n_particles",
+        "n_bins",
+        "eval_stochastic",
+        "protocol",
+    )
     try:
         data: dict[str, Any] = dict(GRID_DEFAULTS)
         if args.grid:
@@ -99,8 +132,12 @@ def _grid(args: argparse.Namespace) -> list[Job]:
         if args.results is None:
             raise GridError(f"{args.grid} names no results file; pass --results")
         data.update({k: getattr(args, k) for k in fields if getattr(args, k) is not None})
-        if isinstance(data["timesteps"], dict):  # --algos picks from the file's budgets
-            data["timesteps"] = {a: steps for a, steps in data["timesteps"].items() if a in data["algos"]}
+        if isinstance(data["timesteps"], dict):  # --algos and --envs pick from the file's budgets
+            data["timesteps"] = {
+                a: {e: n for e, n in steps.items() if e in data["envs"]} if isinstance(steps, dict) else steps
+                for a, steps in data["timesteps"].items()
+                if a in data["algos"]
+            }
         return check_grid(data, args.grid or "the command line").jobs()
     except GridError as error:
         raise SystemExit(f"python -m sb3_pfpn.benchmark: error: {error}") from None
@@ -173,7 +210,6 @@ def main(argv: list[str] | None = None) -> None:
     job.add_argument(
         "--policy-kwargs", type=json.loads, default={}, help="further policy kwargs as JSON, e.g. '{\"logits_gain\": 1.0}'"
     )
-    job.add_argument("--eval-stochastic", action="store_true", help="also evaluate the stochastic policy at every eval point")
     _add_job_options(job)
     report = sub.add_parser("report", help="rebuild the rliable table and the PNG curves from a results file")
     report.add_argument("--results", required=True, help="JSONL results file")
@@ -190,7 +226,15 @@ def main(argv: list[str] | None = None) -> None:
         done = {r.get("key") for r in load_records(args.results)}
         for j in grid:
             if j.key not in done:
-                print(j.shell(args.results, save_dir=args.save_dir, tensorboard=args.tensorboard))
+                print(
+                    j.shell(
+                        args.results,
+                        save_dir=args.save_dir,
+                        tensorboard=args.tensorboard,
+                        checkpoint_dir=args.checkpoint_dir,
+                        checkpoint_freq=None if args.checkpoint_dir is None else str(args.checkpoint_freq),
+                    )
+                )
     elif args.command == "job":
         j = Job(
             args.algo,
@@ -201,11 +245,20 @@ def main(argv: list[str] | None = None) -> None:
             **_job_fields(args),
             policy_kwargs=args.policy_kwargs,
             eval_stochastic=args.eval_stochastic,
+            protocol=args.protocol,
         )
         if j.key in {r.get("key") for r in load_records(args.results)}:
             print(f"{j.key} is already in {args.results}; skipped")
             return
-        record = run_job(j, save_dir=args.save_dir, tensorboard_log=args.tensorboard, threads=args.threads, device=args.device)
+        record = run_job(
+            j,
+            save_dir=args.save_dir,
+            tensorboard_log=args.tensorboard,
+            threads=args.threads,
+            device=args.device,
+            checkpoint_dir=args.checkpoint_dir,
+            checkpoint_freq=args.checkpoint_freq,
+        )
         append_record(args.results, record)
         print(f"{j.key}: final {record['final_return']:.1f}, AUC {record['auc']:.1f}, {record['wall_s']:.0f} s")
     else:
@@ -228,6 +281,8 @@ def main(argv: list[str] | None = None) -> None:
             args.workers,
             save_dir=args.save_dir,
             tensorboard_log=args.tensorboard,
+            checkpoint_dir=args.checkpoint_dir,
+            checkpoint_freq=args.checkpoint_freq,
             engine=args.engine,
             address=args.address,
             cpus_per_job=args.cpus_per_job,

@@ -79,7 +79,14 @@ def failures_path(results: str | Path) -> Path:
 
 
 def attempt_job(
-    job: Job, save_dir: str | None, tensorboard_log: str | None, threads: int, device: str, command: str
+    job: Job,
+    save_dir: str | None,
+    tensorboard_log: str | None,
+    threads: int,
+    device: str,
+    command: str,
+    checkpoint_dir: str | None = None,
+    checkpoint_freq: int = 100_000,
 ) -> Outcome:
     """Run one job and return its outcome instead of raising (the body of a Ray task).
 
@@ -89,13 +96,23 @@ def attempt_job(
     :param threads: torch threads (the CPUs the task was given)
     :param device: torch device (``cuda`` when the task was given a GPU)
     :param command: the command line that runs this job alone, stored as the record's ``machine.command``
+    :param checkpoint_dir: passed to :func:`~sb3_pfpn.benchmark.run.run_job` (resumable runs)
+    :param checkpoint_freq: passed to :func:`~sb3_pfpn.benchmark.run.run_job`
     :return: ``{"ok": True, "record": ...}`` or ``{"ok": False, "error": ..., "traceback": ...}``,
         with ``host`` and ``wall_s``
     """
     start = time.perf_counter()
     host = socket.gethostname()
     try:
-        record = run_job(job, save_dir=save_dir, tensorboard_log=tensorboard_log, threads=threads, device=device)
+        record = run_job(
+            job,
+            save_dir=save_dir,
+            tensorboard_log=tensorboard_log,
+            threads=threads,
+            device=device,
+            checkpoint_dir=checkpoint_dir,
+            checkpoint_freq=checkpoint_freq,
+        )
     except Exception as error:
         tb = traceback.format_exc()
         return {
@@ -314,7 +331,17 @@ def _run_ray(
 
     def submit(job: Job) -> Hashable:
         command = shlex.join(job.command(str(driver.results), python="python", threads=str(threads), device=device, **options))
-        return task.remote(job, options.get("save_dir"), options.get("tensorboard"), threads, device, command)
+        checkpoint_dir, freq = options.get("checkpoint_dir"), options.get("checkpoint_freq")
+        return task.remote(
+            job,
+            options.get("save_dir"),
+            options.get("tensorboard"),
+            threads,
+            device,
+            command,
+            checkpoint_dir,
+            int(freq) if freq is not None else 100_000,
+        )
 
     def wait(refs: list[Hashable]) -> list[tuple[Hashable, Outcome]]:
         ready, _ = ray.wait(refs, num_returns=1)
@@ -370,6 +397,8 @@ def run_grid(
     tensorboard_log: str | None = None,
     log_dir: str | Path | None = None,
     progress: bool | None = None,
+    checkpoint_dir: str | None = None,
+    checkpoint_freq: int = 100_000,
     latency: dict[str, float] | None = None,
 ) -> list[str]:
     """Run the jobs not yet in ``results`` on an engine.
@@ -390,6 +419,9 @@ def run_grid(
     :param tensorboard_log: passed to every job
     :param log_dir: local only: job output in ``<log_dir>/<key>.log`` (default: ``logs`` next to ``results``)
     :param progress: show the tqdm bar (None: only on a terminal)
+    :param checkpoint_dir: passed to every job: a resumable checkpoint per job under this folder
+        (on the machine that runs it), so a job started again continues where it stopped
+    :param checkpoint_freq: env steps between a job's checkpoints
     :param latency: if given, filled with key -> seconds from the job's (last) submission to its
         record on the driver (what the engine's overhead is measured from)
     :return: the keys of the jobs that failed every attempt
@@ -410,7 +442,12 @@ def run_grid(
     done = {str(r["key"]) for r in load_records(results) if "key" in r}
     todo = list({job.key: job for job in jobs if job.key not in done}.values())
     print(f"{len(todo)} jobs to run, {len(jobs) - len(todo)} already in {results}", flush=True)
-    options = {"save_dir": save_dir, "tensorboard": tensorboard_log}
+    options = {
+        "save_dir": save_dir,
+        "tensorboard": tensorboard_log,
+        "checkpoint_dir": checkpoint_dir,
+        "checkpoint_freq": None if checkpoint_dir is None else str(checkpoint_freq),
+    }
     bar = _Progress(len(todo), progress)
     driver = _Driver(results, done, retries, engine, bar)
     try:

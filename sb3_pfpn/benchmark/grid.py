@@ -9,9 +9,11 @@ clip 1.0; SAC with batch 256, buffer 1e6, one gradient step per env step. Observ
 (on-policy) rewards are normalised with ``VecNormalize``, as rl-baselines3-zoo does for the
 Bullet tasks.
 
-Deviation: PPO collects its 2048 transitions as 8 envs x 256 steps, not 1 env x 2048 steps.
-On the 2-core machine that is about twice the throughput (603 vs 323 steps/s measured side by
-side with PFPN on HalfCheetahBulletEnv-v0); GAE then sees 256-step segments.
+Deviation (the ``"benchmark"`` protocol, the default): PPO collects its 2048 transitions as
+8 envs x 256 steps, not 1 env x 2048 steps. On the 2-core machine that is about twice the
+throughput (603 vs 323 steps/s measured side by side with PFPN on HalfCheetahBulletEnv-v0); GAE
+then sees 256-step segments. The ``"paper"`` protocol (:data:`PROTOCOLS`) is the reference's own:
+one env, 2048-step rollouts and no observation or reward normalisation.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from typing import Any
 from sb3_pfpn.common.options import ON_POLICY_LOGITS_GAIN
 from sb3_pfpn.train import PPO_REFERENCE_KWARGS
 
-__all__ = ["ALGO_SETTINGS", "POLICY_FAMILIES", "Job", "expand_grid"]
+__all__ = ["ALGO_SETTINGS", "POLICY_FAMILIES", "PROTOCOLS", "Job", "expand_grid"]
 
 _NET = {"net_arch": {"pi": [256, 256], "vf": [256, 256]}, "activation_fn": "relu", "ortho_init": True}
 
@@ -62,6 +64,17 @@ ALGO_SETTINGS: dict[str, dict[str, Any]] = {
     },
 }
 
+#: protocol -> algorithm -> what replaces :data:`ALGO_SETTINGS` (``hyperparams`` entries are merged).
+#: ``"benchmark"`` is the settings above; ``"paper"`` is the PFPN reference's Bullet protocol exactly:
+#: one env, PPO's 2048-step rollouts from it, no ``VecNormalize``.
+PROTOCOLS: dict[str, dict[str, dict[str, Any]]] = {
+    "benchmark": {"ppo": {}, "a2c": {}, "sac": {}},
+    "paper": {
+        "ppo": {"hyperparams": {"n_steps": 2048}, "n_envs": 1, "normalize": None},
+        "sac": {"normalize": None},
+    },
+}
+
 #: family -> (SB3 policy alias, the algorithms it runs with, the family's own knob or None).
 POLICY_FAMILIES: dict[str, tuple[str, tuple[str, ...], str | None]] = {
     "gaussian": ("MlpPolicy", ("ppo", "a2c", "sac"), None),
@@ -87,6 +100,9 @@ class Job:
         they enter the label, the settings and the key
     :param eval_stochastic: also evaluate the stochastic policy at every eval point (enters the
         settings and key only when set, so the keys of earlier records stay valid)
+    :param protocol: a key of :data:`PROTOCOLS`: ``"benchmark"`` (the default: 8 PPO envs and
+        ``VecNormalize``) or ``"paper"`` (the reference's: one env, no normalisation); enters the
+        settings and key only when not the default
     """
 
     algo: str
@@ -100,6 +116,7 @@ class Job:
     n_bins: int = 11
     policy_kwargs: dict[str, Any] = field(default_factory=dict, hash=False)
     eval_stochastic: bool = False
+    protocol: str = "benchmark"
 
     def __post_init__(self) -> None:
         if self.algo not in ALGO_SETTINGS:
@@ -110,6 +127,13 @@ class Job:
             raise ValueError(
                 f"policy family {self.family!r} does not run with {self.algo!r} "
                 f"(it runs with {list(POLICY_FAMILIES[self.family][1])})"
+            )
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(f"unknown protocol {self.protocol!r}; choose from {sorted(PROTOCOLS)}")
+        if self.algo not in PROTOCOLS[self.protocol]:
+            raise ValueError(
+                f"the {self.protocol!r} protocol has no settings for {self.algo!r} "
+                f"(it has {sorted(PROTOCOLS[self.protocol])}); use protocol 'benchmark'"
             )
         if not isinstance(self.eval_stochastic, bool):
             raise ValueError(f"eval_stochastic must be True or False, got {self.eval_stochastic!r}")
@@ -136,7 +160,9 @@ class Job:
 
     def settings(self) -> dict[str, Any]:
         """Everything that determines the run apart from the seed (recorded with the result)."""
-        algo = ALGO_SETTINGS[self.algo]
+        override = PROTOCOLS[self.protocol][self.algo]
+        algo = {**ALGO_SETTINGS[self.algo], **override}
+        algo["hyperparams"] = {**ALGO_SETTINGS[self.algo]["hyperparams"], **override.get("hyperparams", {})}
         policy_kwargs = dict(algo["policy_kwargs"])
         knob = POLICY_FAMILIES[self.family][2]
         if knob:
@@ -159,6 +185,8 @@ class Job:
         }
         if self.eval_stochastic:
             settings["eval_stochastic"] = True
+        if self.protocol != "benchmark":
+            settings["protocol"] = self.protocol
         return settings
 
     @property
@@ -183,6 +211,8 @@ class Job:
             argv += ["--policy-kwargs", json.dumps(self.policy_kwargs, sort_keys=True)]
         if self.eval_stochastic:
             argv += ["--eval-stochastic"]
+        if self.protocol != "benchmark":
+            argv += ["--protocol", self.protocol]
         for name, value in options.items():
             if value is not None:
                 argv += ["--" + name.replace("_", "-"), str(value)]

@@ -25,7 +25,7 @@ from itertools import product
 from pathlib import Path
 from typing import Any
 
-from sb3_pfpn.benchmark.grid import ALGO_SETTINGS, POLICY_FAMILIES, Job
+from sb3_pfpn.benchmark.grid import ALGO_SETTINGS, POLICY_FAMILIES, PROTOCOLS, Job
 
 __all__ = ["GRID_FIELDS", "GridError", "GridSpec", "check_grid", "load_grid"]
 
@@ -42,6 +42,8 @@ GRID_FIELDS: dict[str, str] = {
     "eval_episodes": "a positive integer (episodes per evaluation; default 10)",
     "n_particles": "a positive integer (PFPN particles per action dimension; default 10)",
     "n_bins": "a positive integer (DISCRETE bins per action dimension; default 11)",
+    "eval_stochastic": "true or false (also evaluate the stochastic policy at every point; default false)",
+    "protocol": f"one of {sorted(PROTOCOLS)} (default 'benchmark'; 'paper' is the reference's 1 env, no normalisation)",
     "results": "the default results file (optional; --results overrides it)",
 }
 _REQUIRED = ("algos", "policies", "envs", "seeds", "timesteps")
@@ -66,6 +68,8 @@ class GridSpec:
     :param n_bins: DISCRETE bins per action dimension
     :param results: the default results file, or None
     :param name: the grid's name
+    :param eval_stochastic: also evaluate the stochastic policy at every point
+    :param protocol: a key of :data:`~sb3_pfpn.benchmark.grid.PROTOCOLS`
     """
 
     algos: list[str]
@@ -79,6 +83,8 @@ class GridSpec:
     n_bins: int = 11
     results: str | None = None
     name: str = "grid"
+    eval_stochastic: bool = False
+    protocol: str = "benchmark"
 
     def jobs(self) -> list[Job]:
         """Every valid (algo, family, env, seed) job, seeds outermost (as :func:`~sb3_pfpn.benchmark.grid.expand_grid`)."""
@@ -93,6 +99,8 @@ class GridSpec:
                 eval_episodes=self.eval_episodes,
                 n_particles=self.n_particles,
                 n_bins=self.n_bins,
+                eval_stochastic=self.eval_stochastic,
+                protocol=self.protocol,
             )
             for seed, algo, env_id, family in product(self.seeds, self.algos, self.envs, self.policies)
             if algo in POLICY_FAMILIES[family][1]
@@ -185,12 +193,31 @@ def check_grid(data: Any, source: str = "grid") -> GridSpec:
         knobs[key] = data.get(key, default)
         if not _is_int(knobs[key], 1):
             problems.append(f"{key}: must be {GRID_FIELDS[key]}, got {knobs[key]!r}")
+    eval_stochastic = data.get("eval_stochastic", False)
+    if not isinstance(eval_stochastic, bool):
+        problems.append(f"eval_stochastic: must be {GRID_FIELDS['eval_stochastic']}, got {eval_stochastic!r}")
+    protocol = data.get("protocol", "benchmark")
+    if protocol not in PROTOCOLS:
+        problems.append(f"protocol: unknown {protocol!r}; choose from {sorted(PROTOCOLS)}")
+    else:
+        for algo in algos:
+            if algo in ALGO_SETTINGS and algo not in PROTOCOLS[protocol]:
+                problems.append(f"protocol: {protocol!r} has no settings for {algo!r} (it has {sorted(PROTOCOLS[protocol])})")
     if problems:
         raise GridError(f"{source} cannot run:\n" + "\n".join(f"  - {p}" for p in problems))
     results = data.get("results")
     name = str(data.get("name", Path(source).stem))
     return GridSpec(
-        algos, policies, envs, seeds, budgets, results=None if results is None else str(results), name=name, **knobs
+        algos,
+        policies,
+        envs,
+        seeds,
+        budgets,
+        results=None if results is None else str(results),
+        name=name,
+        eval_stochastic=eval_stochastic,
+        protocol=str(protocol),
+        **knobs,
     )
 
 

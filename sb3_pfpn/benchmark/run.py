@@ -32,6 +32,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize, sync_envs_normalization
 from torch import nn
 
+from sb3_pfpn.benchmark.checkpoint import Checkpoint, CheckpointCallback, restore_rng
 from sb3_pfpn.benchmark.grid import Job
 
 __all__ = [
@@ -92,7 +93,8 @@ class PeriodicEval(BaseCallback):
         self.next_eval += self.eval_freq
 
     def _on_training_start(self) -> None:
-        self.evaluate()
+        if not self.curve:  # a resumed run keeps its curve
+            self.evaluate()
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self.next_eval:
@@ -104,7 +106,8 @@ class PeriodicEval(BaseCallback):
             self.evaluate()
 
 
-#: SB3 logger keys kept per update by :class:`TrainStats` (those an algorithm does not log are absent).
+#: SB3 logger keys kept per update by :class:`TrainStats` (those an algorithm does not log are absent;
+#: the per-dimension ``train/weight_entropy_d<i>`` of a PFPN head are kept too).
 TRAIN_STAT_KEYS: tuple[str, ...] = (
     "train/approx_kl",
     "train/clip_fraction",
@@ -114,6 +117,7 @@ TRAIN_STAT_KEYS: tuple[str, ...] = (
     "train/explained_variance",
     "train/std",
     "train/weight_entropy",
+    "train/top_weight_share",
     "train/action_spread",
     "train/dead_particles",
     "train/resampled_total",
@@ -129,17 +133,27 @@ class TrainStats(BaseCallback):
     statistics of :class:`~sb3_pfpn.common.callbacks.PFPNLoggerCallback` (``weight_entropy``:
     how sharp the weights are; ``dead_particles``, ``resampled_total``) are those of the rollout
     the update trained on, read at its end (place this callback after that one). PFPN policies
-    also get ``std_median``, the particles' median std after the update.
+    also get ``std_median``, the particles' median std after the update, and
+    ``loc_displacement`` / ``loc_displacement_max``: the mean and largest ``|mu - mu_0|`` of the
+    particle means from where they were when training started (:attr:`initial_loc`).
     """
 
     def __init__(self) -> None:
         super().__init__()
         self.updates: list[dict[str, float]] = []
         self._rollout: dict[str, float] = {}
+        #: the particle means ``(m, n)`` at the start of training (kept by a resumed run's checkpoint)
+        self.initial_loc: list[list[float]] | None = None
 
     def _read(self) -> dict[str, float]:
         values = self.logger.name_to_value
-        return {k.split("/", 1)[1]: float(values[k]) for k in TRAIN_STAT_KEYS if k in values}
+        kept = [k for k in values if k in TRAIN_STAT_KEYS or k.startswith("train/weight_entropy_d")]
+        return {k.split("/", 1)[1]: float(values[k]) for k in kept}
+
+    def _on_training_start(self) -> None:
+        head = _particle_head(self.model)
+        if head is not None and self.initial_loc is None:
+            self.initial_loc = head.loc.detach().cpu().tolist()
 
     def _on_rollout_end(self) -> None:
         self._rollout = self._read()
@@ -151,6 +165,9 @@ class TrainStats(BaseCallback):
         head = _particle_head(self.model)
         if head is not None:
             entry["std_median"] = float(head.std.detach().median())
+            if self.initial_loc is not None:
+                moved = (head.loc.detach().cpu() - th.tensor(self.initial_loc)).abs()
+                entry["loc_displacement"], entry["loc_displacement_max"] = float(moved.mean()), float(moved.max())
         self.updates.append({"timesteps": float(self.num_timesteps), **entry})
 
     def _on_step(self) -> bool:
@@ -245,6 +262,18 @@ def append_record(path: str | Path, record: dict[str, Any]) -> None:
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
+def _make_envs(job: Job, step: int = 0) -> tuple[VecEnv, VecEnv]:
+    """The job's training and evaluation envs, seeded ``seed + step`` and ``seed + 10_000 + step``."""
+    check_env_id(job.env_id)
+    settings = job.settings()
+    env = make_vec_env(job.env_id, n_envs=settings["n_envs"], seed=job.seed + step)
+    eval_env = make_vec_env(job.env_id, n_envs=1, seed=job.seed + 10_000 + step)
+    if settings["normalize"] is not None:
+        env = VecNormalize(env, **settings["normalize"])
+        eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
+    return env, eval_env
+
+
 def build_model(job: Job, tensorboard_log: str | None = None, device: str = "cpu") -> tuple[BaseAlgorithm, VecEnv]:
     """The job's model on its training env, and its evaluation env.
 
@@ -253,13 +282,8 @@ def build_model(job: Job, tensorboard_log: str | None = None, device: str = "cpu
     :param device: torch device of the model (``cpu``, ``cuda``, ``auto``)
     :return: ``(model, eval_env)``
     """
-    check_env_id(job.env_id)
     settings = job.settings()
-    env = make_vec_env(job.env_id, n_envs=settings["n_envs"], seed=job.seed)
-    eval_env = make_vec_env(job.env_id, n_envs=1, seed=job.seed + 10_000)
-    if settings["normalize"] is not None:
-        env = VecNormalize(env, **settings["normalize"])
-        eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
+    env, eval_env = _make_envs(job)
     policy_kwargs = dict(settings["policy_kwargs"])
     policy_kwargs["activation_fn"] = _ACTIVATIONS[policy_kwargs["activation_fn"]]
     model = ALGO_CLASSES[job.algo](
@@ -275,12 +299,28 @@ def build_model(job: Job, tensorboard_log: str | None = None, device: str = "cpu
     return model, eval_env
 
 
+def _resume_model(
+    job: Job, checkpoint: Checkpoint, step: int, tensorboard_log: str | None, device: str
+) -> tuple[BaseAlgorithm, VecEnv]:
+    """The model of a checkpoint on rebuilt envs (reseeded from its step), and the eval env."""
+    env, eval_env = _make_envs(job, step)
+    folder = checkpoint.current
+    if isinstance(env, VecNormalize):
+        env = VecNormalize.load(str(folder / "vecnormalize.pkl"), env.venv)
+    model = ALGO_CLASSES[job.algo].load(folder / "model.zip", env=env, device=device, tensorboard_log=tensorboard_log)
+    if (folder / "replay_buffer.pkl").exists() and hasattr(model, "load_replay_buffer"):
+        model.load_replay_buffer(folder / "replay_buffer.pkl")
+    return model, eval_env
+
+
 def run_job(
     job: Job,
     save_dir: str | None = None,
     tensorboard_log: str | None = None,
     threads: int = 1,
     device: str = "cpu",
+    checkpoint_dir: str | Path | None = None,
+    checkpoint_freq: int = 100_000,
 ) -> dict[str, Any]:
     """Train one job with periodic evaluation and return its record.
 
@@ -290,21 +330,57 @@ def run_job(
     :param tensorboard_log: if given, TensorBoard logs (with the PFPN scalars) go under it
     :param threads: ``torch.set_num_threads`` for the job (the CPUs it was given)
     :param device: torch device of the model
-    :return: the record: the job, its settings, the eval curve, final return, AUC, wall time, machine
+    :param checkpoint_dir: if given, the job is resumable: a checkpoint
+        (:mod:`~sb3_pfpn.benchmark.checkpoint`) is written to ``<checkpoint_dir>/<key with / as _>/``
+        every ``checkpoint_freq`` env steps, and a job that finds one there continues from it
+    :param checkpoint_freq: env steps between checkpoints
+    :return: the record: the job, its settings, the eval curve, final return, AUC, wall time
+        (all sittings together), the steps a sitting resumed from (``resumed_from``), machine
     """
     from sb3_pfpn.common.callbacks import PFPNLoggerCallback
 
     th.set_num_threads(threads)
-    model, eval_env = build_model(job, tensorboard_log, device)
+    checkpoint = None if checkpoint_dir is None else Checkpoint(Path(checkpoint_dir) / job.key.replace("/", "_"), job.key)
+    state: dict[str, Any] = checkpoint.state() if checkpoint is not None and checkpoint.exists() else {}
+    if state:
+        assert checkpoint is not None
+        model, eval_env = _resume_model(job, checkpoint, state["num_timesteps"], tensorboard_log, device)
+        restore_rng(checkpoint.rng())  # after the load, which reseeds from the model's seed
+    else:
+        model, eval_env = build_model(job, tensorboard_log, device)
     evaluation = PeriodicEval(eval_env, job.eval_freq, job.eval_episodes, stochastic=job.eval_stochastic)
     stats = TrainStats()
+    evaluation.curve, evaluation.next_eval = state.get("curve", []), state.get("next_eval", 0)
+    stats.updates, stats.initial_loc = state.get("train_stats", []), state.get("initial_loc")
+    spent, resumed_from = float(state.get("wall_s", 0.0)), [*state.get("resumed_from", [])]
+    if state:
+        resumed_from.append(int(state["num_timesteps"]))
     callbacks: list[BaseCallback] = [evaluation]
     if job.family == "pfpn":
         callbacks.append(PFPNLoggerCallback())
     callbacks.append(stats)  # after the PFPN logger: it reads what that one records at a rollout's end
     start = time.perf_counter()
-    model.learn(job.timesteps, callback=CallbackList(callbacks), tb_log_name=job.key.replace("/", "_"))
-    wall_s = time.perf_counter() - start
+    if checkpoint is not None:
+
+        def snapshot() -> dict[str, Any]:
+            return {
+                "curve": evaluation.curve,
+                "next_eval": evaluation.next_eval,
+                "train_stats": stats.updates,
+                "initial_loc": stats.initial_loc,
+                "wall_s": spent + time.perf_counter() - start,
+                "resumed_from": resumed_from,
+            }
+
+        next_save = (model.num_timesteps // checkpoint_freq + 1) * checkpoint_freq
+        callbacks.append(CheckpointCallback(checkpoint, checkpoint_freq, snapshot, next_save=next_save))
+    model.learn(
+        job.timesteps - model.num_timesteps,
+        callback=CallbackList(callbacks),
+        tb_log_name=job.key.replace("/", "_"),
+        reset_num_timesteps=not state,
+    )
+    wall_s = spent + time.perf_counter() - start
     env = model.get_env()
     assert env is not None  # the model was built on its training env
     if save_dir is not None:
@@ -335,6 +411,7 @@ def run_job(
         ),
         "train_stats": stats.updates,
         "wall_s": wall_s,
+        **({"resumed_from": resumed_from} if resumed_from else {}),
         "steps_per_s": job.timesteps / wall_s,
         "machine": machine_info(),
         **_particle_record(model),

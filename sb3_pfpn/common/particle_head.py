@@ -167,13 +167,18 @@ class ParticleHead(nn.Module):
     weight_sum: th.Tensor
     log_entropy_sum: th.Tensor
     log_spread_sum: th.Tensor
+    log_top_sum: th.Tensor
     log_states: th.Tensor
     n_acted: th.Tensor
     n_resampled: th.Tensor
     resample_pending: th.Tensor
 
     #: Buffers that pending acted states fold into; reading one first folds them (see :meth:`flush_statistics`).
-    _STAT_BUFFERS = frozenset({"weight_max", "weight_sum", "n_acted", "log_entropy_sum", "log_spread_sum", "log_states"})
+    _STAT_BUFFERS = frozenset(
+        {"weight_max", "weight_sum", "n_acted", "log_entropy_sum", "log_spread_sum", "log_top_sum", "log_states"}
+    )
+    #: A state's dimension counts as collapsed onto one particle when its top weight exceeds this.
+    TOP_WEIGHT_LEVEL = 0.9
     #: Queued acted states after which :meth:`observe` folds them anyway.
     MAX_PENDING = 4096
     #: Floats the acted-state queue holds at most (4 MiB of float32): large ``m * n`` get fewer rows.
@@ -236,8 +241,11 @@ class ParticleHead(nn.Module):
         # resampling waits for the next collection start.
         self.register_buffer("resample_pending", th.zeros((), dtype=th.float64))
         # Logging accumulators: non-persistent buffers (they follow .to(device), are not saved).
-        self.register_buffer("log_entropy_sum", th.zeros(()), persistent=False)
+        # (weight entropy per dimension, summed over acted states; its sum is the logged total)
+        self.register_buffer("log_entropy_sum", th.zeros(m), persistent=False)
         self.register_buffer("log_spread_sum", th.zeros(()), persistent=False)
+        # (acted state, dimension) pairs whose top weight exceeds TOP_WEIGHT_LEVEL
+        self.register_buffer("log_top_sum", th.zeros(()), persistent=False)
         self.register_buffer("log_states", th.zeros((), dtype=th.float64), persistent=False)
         # Plain (non-Module) state, kept in dicts: nn.Module.__setattr__ is slow on the per-step path.
         self._flags = {"tracking": False}
@@ -416,7 +424,10 @@ class ParticleHead(nn.Module):
         self._set_counter("n_acted", self._count["acted"])
         entropy_sum, states = buffers["log_entropy_sum"], buffers["log_states"]
         assert entropy_sum is not None and states is not None
-        entropy_sum.add_(th.special.entr(w).sum())
+        entropy_sum.add_(th.special.entr(w).sum(dim=(0, 2)))
+        top_sum = buffers["log_top_sum"]
+        assert top_sum is not None
+        top_sum.add_((w.amax(dim=-1) > self.TOP_WEIGHT_LEVEL).sum())
         if not self.squashed:  # the mixture's std per state and dimension (no closed form under tanh)
             loc, var = self.loc.detach(), self.log_std.detach().mul(2.0).exp()
             mean = (w * loc).sum(dim=-1)
@@ -462,24 +473,30 @@ class ParticleHead(nn.Module):
 
         :return: ``dead_particles`` (now), ``resampled`` (particles rewritten since the last
             call), ``resampled_total``, ``weight_entropy`` (mean over acted states, summed
-            over dimensions; NaN if none) and, for unsquashed (on-policy) heads,
+            over dimensions; NaN if none), ``weight_entropy_d<i>`` (the same for dimension ``i``
+            alone), ``top_weight_share`` (the share of acted (state, dimension) pairs whose top
+            weight exceeds :attr:`TOP_WEIGHT_LEVEL`: how far the weights have collapsed onto one
+            particle) and, for unsquashed (on-policy) heads,
             ``action_spread``: the mixture's standard deviation, averaged over acted states and
             action dimensions (what a Gaussian policy's ``std`` is to it)
         """
         self.flush_statistics()
         states = int(self.log_states)
-        entropy = float(self.log_entropy_sum) / states if states else float("nan")
+        per_dim = (self.log_entropy_sum / states).tolist() if states else [float("nan")] * self.action_dim
         stats = {
             "dead_particles": float(self.dead_mask().sum()),
             "resampled": float(self._count["logged_resampled"]),
             "resampled_total": float(self._count["resampled"]),
-            "weight_entropy": entropy,
+            "weight_entropy": float(sum(per_dim)),
+            **{f"weight_entropy_d{i}": value for i, value in enumerate(per_dim)},
+            "top_weight_share": float(self.log_top_sum) / (states * self.action_dim) if states else float("nan"),
         }
         if not self.squashed:
             stats["action_spread"] = float(self.log_spread_sum) / states if states else float("nan")
         self._count["logged_resampled"] = 0
         self.log_entropy_sum.zero_()
         self.log_spread_sum.zero_()
+        self.log_top_sum.zero_()
         self.log_states.zero_()
         return stats
 
