@@ -164,3 +164,22 @@ def test_acted_state_weights_of_another_layout_are_refused() -> None:
     assert head.acted_states == 0 and head.queued_states == 0
     head.update_statistics(th.full((4, 5, 2, 3), 1 / 3))  # any batch shape in front
     assert head.acted_states == 20 and int(head.n_acted) == 20
+
+
+def test_weight_entropy_per_dimension_and_top_weight_share_on_hand_weights() -> None:
+    """``weight_entropy_d<i>`` is dimension i's mean weight entropy, ``weight_entropy`` their sum, and
+    ``top_weight_share`` the share of (state, dimension) pairs whose top weight exceeds 0.9."""
+    model = PPO("PFPNMlpPolicy", "MountainCarContinuous-v0", seed=0)  # m = 1: build a 2-D head by hand below
+    head = type(model.policy.action_net)(8, np.zeros((2, 4)), np.full((2, 4), 0.5))
+    uniform, peaked = th.full((4,), 0.25), th.tensor([0.94, 0.02, 0.02, 0.02])
+    # state 0: (uniform, peaked); state 1: (peaked, peaked)
+    weights = th.stack([th.stack([uniform, peaked]), th.stack([peaked, peaked])])
+    head.update_statistics(weights)
+    h_uniform, h_peaked = float(th.special.entr(uniform).sum()), float(th.special.entr(peaked).sum())
+    stats = head.pop_log_stats()
+    assert stats["weight_entropy_d0"] == pytest.approx((h_uniform + h_peaked) / 2, rel=1e-6)
+    assert stats["weight_entropy_d1"] == pytest.approx(h_peaked, rel=1e-6)
+    assert stats["weight_entropy"] == pytest.approx(stats["weight_entropy_d0"] + stats["weight_entropy_d1"], rel=1e-6)
+    assert stats["top_weight_share"] == pytest.approx(3 / 4)
+    again = head.pop_log_stats()  # reset: no acted state since
+    assert np.isnan(again["top_weight_share"]) and np.isnan(again["weight_entropy_d1"])
