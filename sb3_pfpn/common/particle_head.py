@@ -233,12 +233,13 @@ class ParticleHead(nn.Module):
         self.register_buffer("weight_max", th.zeros(m, n))
         self.register_buffer("weight_sum", th.zeros(m, n))
         # Counters are float64 buffers (exact up to 2^53), so every state_dict entry is a floating
-        # tensor as generic SB3 tooling expects; the code reads the Python mirrors in ``_count``,
-        # never the buffers, so acting on a GPU needs no device-to-host sync.
+        # tensor as generic SB3 tooling expects. They stay on the CPU whatever device or dtype the
+        # module moves to (``_apply``): float64 lives there on every machine (MPS has none), and
+        # the code reads and writes them from the Python mirrors in ``_count`` without a device sync.
         self.register_buffer("n_acted", th.zeros((), dtype=th.float64))
         self.register_buffer("n_resampled", th.zeros((), dtype=th.float64))
         # 1.0 when a gradient phase has run since the last collection began; a due
-        # resampling waits for the next collection start.
+        # resampling waits for the next collection start. A loaded value reads back as loaded.
         self.register_buffer("resample_pending", th.zeros((), dtype=th.float64))
         # Logging accumulators: non-persistent buffers (they follow .to(device), are not saved).
         # (weight entropy per dimension, summed over acted states; its sum is the logged total)
@@ -249,7 +250,8 @@ class ParticleHead(nn.Module):
         self.register_buffer("log_states", th.zeros((), dtype=th.float64), persistent=False)
         # Plain (non-Module) state, kept in dicts: nn.Module.__setattr__ is slow on the per-step path.
         self._flags = {"tracking": False}
-        self._count = {"acted": 0, "resampled": 0, "pending": 0, "logged_resampled": 0, "floor_steps": 0}
+        # (the counters' mirrors hold what was loaded exactly, so they are floats after a load)
+        self._count: dict[str, Any] = {"acted": 0, "resampled": 0, "pending": 0, "logged_resampled": 0, "floor_steps": 0}
         # Weights of acted states not yet folded into the statistics: the first
         # ``_count["queued"]`` rows of ``_queue`` ``(capacity, m, n)``, allocated at the first
         # acting step. The parameters do not change while collecting, so one batched pass per
@@ -281,9 +283,17 @@ class ParticleHead(nn.Module):
         # (tests, plots, the resampling) sees the same numbers as with per-step updates.
         if name in ParticleHead._STAT_BUFFERS:
             self.flush_statistics()
-        elif name == "resample_pending":  # written from its Python mirror only when read or saved
-            self._set_counter("resample_pending", float(self._count["pending"]))
         return super().__getattr__(name)
+
+    def _apply(self, fn: Any, recurse: bool = True) -> ParticleHead:
+        # the counters stay CPU float64 (see __init__): moved and cast with everything else, they
+        # would lose exactness in float32 and fail on a device without float64
+        counters = {name: self._buffers.pop(name) for name in COUNTERS}
+        try:
+            super()._apply(fn, recurse)
+        finally:
+            self._buffers.update(counters)
+        return self
 
     # ----- forward and statistics ---------------------------------------------------
     def forward(self, latent: th.Tensor) -> th.Tensor:
@@ -449,7 +459,7 @@ class ParticleHead(nn.Module):
     def _set_counter(self, name: str, value: float) -> None:
         buffer = self._buffers[name]
         assert buffer is not None
-        buffer.fill_(value)  # a host-to-device write, no sync
+        buffer.fill_(value)  # a CPU buffer: no device work, no sync
 
     def reset_statistics(self) -> None:
         """Forget the weight statistics and the acted-state counter."""
@@ -502,7 +512,6 @@ class ParticleHead(nn.Module):
 
     def _save_to_state_dict(self, destination: dict[str, Any], prefix: str, keep_vars: bool) -> None:
         self.flush_statistics()
-        self._set_counter("resample_pending", float(self._count["pending"]))
         super()._save_to_state_dict(destination, prefix, keep_vars)
 
     def _load_from_state_dict(self, state_dict: Mapping[str, Any], prefix: str, *args: Any, **kwargs: Any) -> None:
@@ -514,10 +523,10 @@ class ParticleHead(nn.Module):
             if isinstance(value, th.Tensor) and not value.is_floating_point():
                 state_dict[key] = value.to(th.float64)  # type: ignore[index]
         super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
-        # One sync at load time refreshes the Python mirrors.
-        self._count["acted"] = int(self._buffers["n_acted"].item())  # type: ignore[union-attr]
-        self._count["resampled"] = int(self._buffers["n_resampled"].item())  # type: ignore[union-attr]
-        self._count["pending"] = int(self._buffers["resample_pending"].item())  # type: ignore[union-attr]
+        # The Python mirrors take the loaded values exactly (the buffers are on the CPU: no sync).
+        for name, mirror in (("n_acted", "acted"), ("n_resampled", "resampled"), ("resample_pending", "pending")):
+            value = float(self._buffers[name].item())  # type: ignore[union-attr]
+            self._count[mirror] = int(value) if value.is_integer() else value
 
     # ----- resampling ---------------------------------------------------------------
     def mark_gradient_phase(self) -> None:
@@ -527,12 +536,13 @@ class ParticleHead(nn.Module):
         into the statistics here, once per rollout: their ``action_spread`` uses the particles the
         states were acted with. Squashed (off-policy) heads keep them queued until the statistics
         are read, a resampling check or :attr:`MAX_PENDING`: at ``train_freq=1`` a fold per step
-        would cost a dozen small tensor operations per step for nothing. The ``resample_pending``
-        buffer is written from its Python mirror when it is read or saved.
+        would cost a dozen small tensor operations per step for nothing.
         """
         if not self.squashed:
             self.flush_statistics()
-        self._count["pending"] = 1
+        if self._count["pending"] != 1:
+            self._count["pending"] = 1
+            self._set_counter("resample_pending", 1.0)
 
     def maybe_resample(self, optimizer: th.optim.Optimizer | None = None) -> ResamplePlan | None:
         """Resample if enabled, a gradient phase ran since the last collection, and the
@@ -548,6 +558,7 @@ class ParticleHead(nn.Module):
         if not self._count["pending"]:
             return None
         self._count["pending"] = 0
+        self._set_counter("resample_pending", 0.0)
         if not self.resample or self._count["acted"] < self.resample_interval:
             return None
         return self.resample_particles(optimizer)
@@ -732,6 +743,10 @@ class ParticleHead(nn.Module):
 #: What an algorithm's ``collect_rollouts`` calls to act: off-policy ``_sample_action`` (then
 #: ``predict``), on-policy ``self.policy(obs)`` (``nn.Module.__call__``), RecurrentPPO ``policy.forward``.
 _ACTING_CALLS = frozenset({"_sample_action", "_wrapped_call_impl", "_call_impl", "forward", "predict"})
+
+
+#: The counter buffers (float64, kept on the CPU).
+COUNTERS: tuple[str, ...] = ("n_acted", "n_resampled", "resample_pending")
 
 
 def called_from_collection(policy: object, depth: int = 8) -> bool:
