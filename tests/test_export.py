@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
-from sb3_contrib import TQC
+from sb3_contrib import TQC, TRPO, CrossQ
 from stable_baselines3 import A2C, DDPG, PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -106,10 +106,59 @@ def test_onnx_and_torchscript_actors_equal_predict(algo: type[BaseAlgorithm], po
     np.testing.assert_allclose(scripted, expected, atol=TOL, rtol=0)
 
 
+RULE_CASES = [
+    pytest.param(algo, rule, normalised, id=f"{algo.__name__}-{rule}-{'vecnorm' if normalised else 'raw'}")
+    for algo in (PPO, TRPO, SAC, TQC, CrossQ, TD3, DPG)
+    for rule in (("top",) if algo in (TD3, DPG) else ("top", "mean", "density"))
+    for normalised in (False, True)
+]
+
+
+@pytest.mark.parametrize(("algo", "rule", "normalised"), RULE_CASES)
+def test_every_deterministic_rule_exports_exactly(
+    algo: type[BaseAlgorithm], rule: str, normalised: bool, tmp_path: Path
+) -> None:
+    """ONNX within 1e-5 of ``predict`` and TorchScript bit for bit, for each ``deterministic_action``
+    rule the algorithm's PFPN policy has (TD3's actor acts with "top" only; DPG has no particles),
+    with and without ``VecNormalize`` folded in."""
+    env: Any = DummyVecEnv([BoxEnv])
+    if normalised:
+        env = VecNormalize(env, norm_obs=True, norm_reward=False, clip_obs=3.0)
+    kwargs: dict[str, Any] = {"seed": 0, "device": "cpu"}
+    if algo in (SAC, TD3, TQC, CrossQ):
+        kwargs.update(learning_starts=0, buffer_size=1000, batch_size=32)
+    elif algo is not DPG:
+        kwargs.update(n_steps=64, batch_size=32)
+    policy, policy_kwargs = ("MlpPolicy", {}) if algo is DPG else ("PFPNMlpPolicy", {"deterministic_action": rule})
+    if algo in (PPO, TRPO):
+        policy_kwargs["logits_gain"] = 1.0  # weights that differ across states, so the rules differ
+    model = algo(policy, env, policy_kwargs=policy_kwargs, **kwargs)
+    model.learn(128)
+    raw = _observations(model, 256) * (2.0 if normalised else 1.0)  # normalised: exercises clip_obs
+    obs = env.normalize_obs(raw) if normalised else raw
+    if normalised:
+        env.training = False
+    expected, _ = model.predict(obs, deterministic=True)
+    venv = env if normalised else None
+    np.testing.assert_allclose(
+        onnx_predict(export_onnx(model, tmp_path / "a.onnx", vec_normalize=venv), raw), expected, atol=TOL, rtol=0
+    )
+    with th.no_grad():
+        scripted = th.jit.load(str(export_torchscript(model, tmp_path / "a.pt", vec_normalize=venv)))
+        np.testing.assert_array_equal(scripted(th.as_tensor(obs if not normalised else raw)).numpy(), expected)
+
+
+def test_an_unknown_rule_is_refused_not_exported_as_another() -> None:
+    model = _model(PPO, "PFPNMlpPolicy")
+    model.policy.action_net.deterministic_action = "median"
+    with pytest.raises(NotImplementedError, match="cannot export deterministic_action='median'"):
+        deterministic_actor(model)
+
+
 def test_the_actor_has_no_statistics_or_resampling_state() -> None:
     model = _model(PPO, "PFPNMlpPolicy")
     names = set(deterministic_actor(model).state_dict())
-    assert not {n for n in names if any(k in n for k in ("weight_max", "weight_sum", "n_acted", "log_std", "value"))}
+    assert not {n for n in names if any(k in n for k in ("weight_max", "weight_sum", "n_acted", "resample", "value"))}
     assert any(n.endswith("head.loc") for n in names)
     assert any("logits_net" in n for n in names)
 

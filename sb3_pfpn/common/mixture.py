@@ -51,10 +51,14 @@ def _version(t: th.Tensor) -> int | None:
 def log_softmax(x: th.Tensor) -> th.Tensor:
     """``log_softmax`` over the last (particle) axis, fast for short axes and large batches.
 
+    A traced module (ONNX / TorchScript export) always takes the written-out form: a size test
+    would be baked in at the traced batch size, and the exported action would then differ from
+    ``predict``'s at other sizes.
+
     :param x: logits, ``(..., n)``
     :return: normalised log-weights, same shape
     """
-    if x.numel() < _MANUAL_SOFTMAX_NUMEL:
+    if not th.jit.is_tracing() and x.numel() < _MANUAL_SOFTMAX_NUMEL:
         return F.log_softmax(x, dim=-1)
     z = x - x.detach().amax(dim=-1, keepdim=True)  # the shift does not change the value or the gradient
     return z - z.exp().sum(dim=-1, keepdim=True).log()
@@ -64,9 +68,9 @@ def softmax(x: th.Tensor) -> th.Tensor:
     """``softmax`` over the last (particle) axis, fast for short axes and large batches.
 
     :param x: logits, ``(..., n)``
-    :return: weights, same shape
+    :return: weights, same shape (a traced module takes the written-out form, as in :func:`log_softmax`)
     """
-    if x.numel() < _MANUAL_SOFTMAX_NUMEL:
+    if not th.jit.is_tracing() and x.numel() < _MANUAL_SOFTMAX_NUMEL:
         return F.softmax(x, dim=-1)
     e = (x - x.detach().amax(dim=-1, keepdim=True)).exp()
     return e / e.sum(dim=-1, keepdim=True)

@@ -12,7 +12,7 @@ Needs the ``export`` extra (``pip install 'sb3-pfpn[export]'``: onnx, onnxruntim
 Guide: docs/guide/deploy.md.
 """
 
-from sb3_pfpn.export.actor import DeterministicActor, ObsNormalizer, ParticleArgmax, deterministic_actor
+from sb3_pfpn.export.actor import DeterministicActor, ObsNormalizer, ParticleArgmax, ParticleDeterministic, deterministic_actor
 from sb3_pfpn.export.formats import DEFAULT_OPSET, export_onnx, export_torchscript, onnx_predict
 from sb3_pfpn.export.weights import load_policy, read_manifest, save_policy
 
@@ -21,6 +21,7 @@ __all__ = [
     "DeterministicActor",
     "ObsNormalizer",
     "ParticleArgmax",
+    "ParticleDeterministic",
     "deterministic_actor",
     "export_onnx",
     "export_torchscript",

@@ -10,9 +10,12 @@ from the policy's own parts, and nothing else:
 
 The action heads:
 
-- PFPN (:class:`~sb3_pfpn.common.particle_head.ParticleHead`): the logits layer, ``argmax`` over
-  each dimension's particles and a gather of that particle's mean (the mixture's ``mode``); the
-  weight statistics, the resampling and the sampling code are left out, so the module has no
+- PFPN (:class:`~sb3_pfpn.common.particle_head.ParticleHead`): the logits layer and the
+  particles, then the head's own ``deterministic_action`` rule computed by the mixture's
+  :meth:`~sb3_pfpn.common.mixture.ParticleMixture.deterministic` -- the very function
+  ``predict`` calls, so every rule exports (``"top"``: ``argmax`` and a gather; ``"mean"``: the
+  weight-averaged particle action; ``"density"``: the particle mean of highest mixture density).
+  The weight statistics, the resampling and the sampling code are left out, so the module has no
   data-dependent branch and traces to a fixed graph.
 - SB3's Gaussian: the mean layer (``action_net`` on-policy, ``mu`` for SAC/TQC); TD3/DDPG's
   deterministic ``mu`` network; DPG's actor network.
@@ -32,9 +35,10 @@ from stable_baselines3.common.preprocessing import is_image_space
 from stable_baselines3.common.vec_env import VecNormalize
 from torch import nn
 
-from sb3_pfpn.common.particle_head import ParticleHead
+from sb3_pfpn.common.mixture import ParticleMixture
+from sb3_pfpn.common.particle_head import DETERMINISTIC_ACTIONS, ParticleHead
 
-__all__ = ["DeterministicActor", "ObsNormalizer", "ParticleArgmax", "deterministic_actor"]
+__all__ = ["DeterministicActor", "ObsNormalizer", "ParticleArgmax", "ParticleDeterministic", "deterministic_actor"]
 
 
 class ObsNormalizer(nn.Module):
@@ -51,41 +55,56 @@ class ObsNormalizer(nn.Module):
 
     def __init__(self, mean: np.ndarray, var: np.ndarray, epsilon: float, clip_obs: float) -> None:
         super().__init__()
-        self.register_buffer("mean", th.as_tensor(np.asarray(mean), dtype=th.float32))
-        # VecNormalize computes in float64 and casts the result; sqrt(var + eps) in float64 keeps it close.
-        self.register_buffer("std", th.as_tensor(np.sqrt(np.asarray(var, dtype=np.float64) + epsilon), dtype=th.float32))
+        # VecNormalize computes in float64 (its statistics' dtype) and the policy casts the result
+        # to float32: the same float64 operations here give the same float32 observations, bit for bit.
+        self.register_buffer("mean", th.as_tensor(np.asarray(mean, dtype=np.float64)))
+        self.register_buffer("std", th.as_tensor(np.sqrt(np.asarray(var, dtype=np.float64) + epsilon)))
         self.clip_obs = float(clip_obs)
 
     def forward(self, obs: th.Tensor) -> th.Tensor:
-        """``(B, *obs_shape)`` -> normalised, same shape."""
-        return th.clamp((obs - self.mean) / self.std, -self.clip_obs, self.clip_obs)
+        """``(B, *obs_shape)`` float32 -> normalised, same shape, float32."""
+        return th.clamp((obs.double() - self.mean) / self.std, -self.clip_obs, self.clip_obs).float()
 
 
-class ParticleArgmax(nn.Module):
-    """A particle head's deterministic action: the mean of each dimension's highest-weight particle.
+class ParticleDeterministic(nn.Module):
+    """A particle head's deterministic action under its own rule (``head.deterministic_action``).
 
-    :param head: the trained head (its logits layer and particle means are copied)
+    The action is :meth:`ParticleMixture.deterministic(rule) <sb3_pfpn.common.mixture.ParticleMixture.deterministic>`
+    of the mixture built from the copied logits layer and particles: the function ``predict``
+    calls, not a second formula.
+
+    :param head: the trained head (its logits layer, particle means and log-stds are copied)
     :param squash: apply ``tanh`` (off-policy actors, whose particles live in pre-tanh space)
+    :raises NotImplementedError: for a rule the exporter does not know (never exported wrong)
     """
 
     loc: th.Tensor
+    log_std: th.Tensor
 
     def __init__(self, head: ParticleHead, squash: bool) -> None:
         super().__init__()
-        self.action_dim, self.n_particles, self.squash = head.action_dim, head.n_particles, squash
+        rule = head.deterministic_action
+        if rule not in DETERMINISTIC_ACTIONS:
+            raise NotImplementedError(
+                f"cannot export deterministic_action={rule!r}: the exporter knows {DETERMINISTIC_ACTIONS}"
+            )
+        self.action_dim, self.n_particles, self.squash, self.rule = head.action_dim, head.n_particles, squash, rule
         self.logits_net = copy.deepcopy(head.logits_net)
         self.register_buffer("loc", head.loc.detach().clone())
+        self.register_buffer("log_std", head.log_std.detach().clone())
 
     def forward(self, latent: th.Tensor) -> th.Tensor:
         """Actor latent ``(B, latent_dim)`` -> actions ``(B, m)`` (in ``[-1, 1]`` when squashed)."""
         logits = self.logits_net(latent).view(-1, self.action_dim, self.n_particles)  # (B, m, n)
-        index = logits.argmax(dim=-1, keepdim=True)  # (B, m, 1), the first maximum as torch's mode
-        loc = self.loc.unsqueeze(0).expand(logits.shape[0], -1, -1)  # (B, m, n)
-        action = th.gather(loc, -1, index).squeeze(-1)  # (B, m)
-        return th.tanh(action) if self.squash else action
+        mixture = ParticleMixture(logits, self.loc, self.log_std.exp(), squash=self.squash, log_scale=self.log_std)
+        return mixture.deterministic(self.rule)
 
     def extra_repr(self) -> str:
-        return f"m={self.action_dim}, n={self.n_particles}, squash={self.squash}"
+        return f"m={self.action_dim}, n={self.n_particles}, squash={self.squash}, rule={self.rule!r}"
+
+
+#: The name this head had while it exported the ``"top"`` rule only (kept importable).
+ParticleArgmax = ParticleDeterministic
 
 
 class DeterministicActor(nn.Module):
@@ -156,7 +175,7 @@ def _parts(policy: BasePolicy) -> tuple[nn.Module, nn.Module, nn.Module]:
         pi_extractor = policy.features_extractor if policy.share_features_extractor else policy.pi_features_extractor
         net = policy.action_net
         if isinstance(net, ParticleHead):
-            head: nn.Module = ParticleArgmax(net, squash=False)
+            head: nn.Module = ParticleDeterministic(net, squash=False)
         elif isinstance(net, nn.Linear) and type(policy.action_dist).__name__ == "DiagGaussianDistribution":
             head = copy.deepcopy(net)  # the Gaussian's mode is its mean
         else:
@@ -170,7 +189,7 @@ def _parts(policy: BasePolicy) -> tuple[nn.Module, nn.Module, nn.Module]:
         raise NotImplementedError(f"Exporting {type(policy).__name__} is not supported (no actor found).")
     extractor: nn.Module = copy.deepcopy(actor.features_extractor)
     if isinstance(getattr(actor, "head", None), ParticleHead):  # PFPN SAC/TQC/CrossQ and TD3/DDPG actors
-        return extractor, copy.deepcopy(actor.latent_pi), ParticleArgmax(actor.head, squash=True)
+        return extractor, copy.deepcopy(actor.latent_pi), ParticleDeterministic(actor.head, squash=True)
     if hasattr(actor, "latent_pi") and isinstance(getattr(actor, "mu", None), nn.Linear):  # SB3 SAC/TQC Gaussian
         if getattr(actor, "use_sde", False):
             raise NotImplementedError("Exporting a gSDE actor (use_sde=True) is not supported.")
