@@ -4,6 +4,9 @@ statistics are those of per-step updates although they are folded once per rollo
 
 from __future__ import annotations
 
+import warnings
+from typing import Any
+
 import numpy as np
 import pytest
 import torch as th
@@ -183,3 +186,57 @@ def test_weight_entropy_per_dimension_and_top_weight_share_on_hand_weights() -> 
     assert stats["top_weight_share"] == pytest.approx(3 / 4)
     again = head.pop_log_stats()  # reset: no acted state since
     assert np.isnan(again["top_weight_share"]) and np.isnan(again["weight_entropy_d1"])
+
+
+class HelperActingPPO(PPO):
+    """A user's PPO subclass whose collect_rollouts acts through a helper method (``_act``)."""
+
+    def _act(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        return self.policy(obs)
+
+    def collect_rollouts(self, env: Any, callback: Any, rollout_buffer: Any, n_rollout_steps: int) -> bool:
+        from stable_baselines3.common.utils import obs_as_tensor
+
+        self.policy.set_training_mode(False)
+        rollout_buffer.reset()
+        callback.on_rollout_start()
+        for _ in range(n_rollout_steps):
+            with th.no_grad():
+                actions, values, log_probs = self._act(obs_as_tensor(self._last_obs, self.device))
+            clipped = np.clip(actions.numpy(), self.action_space.low, self.action_space.high)
+            new_obs, rewards, dones, _ = env.step(clipped)
+            self.num_timesteps += env.num_envs
+            callback.update_locals(locals())
+            if not callback.on_step():
+                return False
+            rollout_buffer.add(self._last_obs, actions.numpy(), rewards, self._last_episode_starts, values, log_probs)
+            self._last_obs, self._last_episode_starts = new_obs, dones
+        with th.no_grad():
+            values = self.policy.predict_values(obs_as_tensor(new_obs, self.device))
+        rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
+        callback.on_rollout_end()
+        return True
+
+
+def test_a_collection_that_counts_no_acted_state_warns_once_naming_the_fix() -> None:
+    from sb3_pfpn.common.particle_head import NOT_COUNTED
+
+    model = HelperActingPPO("PFPNMlpPolicy", "Pendulum-v1", n_steps=32, batch_size=32, n_epochs=1, seed=0)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model.learn(32 * 4)
+    said = [w for w in caught if str(w.message) == NOT_COUNTED]
+    assert len(said) == 1 and "head.tracking()" in NOT_COUNTED and "resample=False" in NOT_COUNTED
+    assert model.policy.action_net.acted_states == 0
+    # the stock loop counts its states and says nothing; so does a helper loop with resample=False
+    for algo, kwargs in ((PPO, {}), (HelperActingPPO, {"policy_kwargs": {"resample": False}})):
+        quiet = algo("PFPNMlpPolicy", "Pendulum-v1", n_steps=32, batch_size=32, n_epochs=1, seed=0, **kwargs)
+        with warnings.catch_warnings():
+            warnings.filterwarnings("error", message="sb3_pfpn: two gradient phases")
+            quiet.learn(32 * 4)
+        assert (quiet.policy.action_net.acted_states > 0) == (algo is PPO)
+    sac = SAC("PFPNMlpPolicy", "Pendulum-v1", learning_starts=16, seed=0)  # random actions before learning_starts
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message="sb3_pfpn: two gradient phases")
+        sac.learn(40)
+    assert sac.actor.head.acted_states > 0

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import sys
+import warnings
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from types import FrameType
@@ -32,6 +33,7 @@ __all__ = [
     "RESAMPLE_TARGETS",
     "ParticleHead",
     "ResamplePlan",
+    "NOT_COUNTED",
     "called_from_collection",
     "even_particles",
     "init_logits_layer",
@@ -252,6 +254,8 @@ class ParticleHead(nn.Module):
         self._flags = {"tracking": False}
         # (the counters' mirrors hold what was loaded exactly, so they are floats after a load)
         self._count: dict[str, Any] = {"acted": 0, "resampled": 0, "pending": 0, "logged_resampled": 0, "floor_steps": 0}
+        # gradient phases in a row that began with no acted state counted (see mark_gradient_phase)
+        self._count["idle_phases"] = 0
         # Weights of acted states not yet folded into the statistics: the first
         # ``_count["queued"]`` rows of ``_queue`` ``(capacity, m, n)``, allocated at the first
         # acting step. The parameters do not change while collecting, so one batched pass per
@@ -537,7 +541,20 @@ class ParticleHead(nn.Module):
         states were acted with. Squashed (off-policy) heads keep them queued until the statistics
         are read, a resampling check or :attr:`MAX_PENDING`: at ``train_freq=1`` a fold per step
         would cost a dozen small tensor operations per step for nothing.
+
+        A second gradient phase in a row that begins with no acted state counted means the
+        collection in between acted through a path the policy did not recognise: with
+        ``resample=True`` that warns once (:data:`NOT_COUNTED`), since resampling could never run.
+        (One such phase is normal: off-policy algorithms act randomly before ``learning_starts``.)
         """
+        count = self._count
+        if count["acted"]:
+            count["idle_phases"] = 0
+        else:
+            count["idle_phases"] += 1
+            if count["idle_phases"] == 2 and self.resample and not self._flags.get("warned_not_counted"):
+                self._flags["warned_not_counted"] = True
+                warnings.warn(NOT_COUNTED, stacklevel=3)
         if not self.squashed:
             self.flush_statistics()
         if self._count["pending"] != 1:
@@ -744,6 +761,16 @@ class ParticleHead(nn.Module):
 #: ``predict``), on-policy ``self.policy(obs)`` (``nn.Module.__call__``), RecurrentPPO ``policy.forward``.
 _ACTING_CALLS = frozenset({"_sample_action", "_wrapped_call_impl", "_call_impl", "forward", "predict"})
 
+
+#: The warning of a collection that counted no acted state (:meth:`ParticleHead.mark_gradient_phase`).
+NOT_COUNTED = (
+    "sb3_pfpn: two gradient phases ran with no acted state counted in between, so the particle statistics are "
+    "empty and resampling (resample=True) can never run. The policy counts the states that an algorithm's "
+    "collect_rollouts acts on through policy(obs), policy.forward, predict or _sample_action; this algorithm acts "
+    "through a path it does not recognise (a helper method called from collect_rollouts?). Fix: make the acting call "
+    "from collect_rollouts itself, or count the states yourself (`with head.tracking(): ...` around the acting "
+    "call, or head.observe_weights(weights)); pass resample=False if no resampling is wanted."
+)
 
 #: The counter buffers (float64, kept on the CPU).
 COUNTERS: tuple[str, ...] = ("n_acted", "n_resampled", "resample_pending")
