@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 import torch as th
 
@@ -254,3 +255,28 @@ def test_squashed_sample_log_prob_nograd_is_the_mixtures_draw_and_density() -> N
     th.testing.assert_close(action, th.tanh(x), **TOL)
     th.testing.assert_close(log_prob, mixture.log_prob_from_pre_tanh(x), **TOL)
     assert not action.requires_grad and not log_prob.requires_grad
+
+
+@pytest.mark.parametrize("grad", [True, False])
+def test_log_density_is_minus_inf_not_nan_where_every_particle_underflows(grad: bool) -> None:
+    """At x ~ 1e20 in float32 every particle's z^2 overflows: torch's mixture says -inf, and so do
+    the fused pass (with gradients) and the no-gradient score."""
+    from torch.distributions import Categorical, MixtureSameFamily, Normal
+
+    from sb3_pfpn.common.mixture import ParticleMixture
+
+    logits = th.randn(4, 2, 5, generator=th.Generator().manual_seed(0))
+    loc, log_scale = th.linspace(-1, 1, 5).expand(2, 5), th.full((2, 5), -1.0)
+    x = th.full((4, 2), 1e20)
+    reference = MixtureSameFamily(Categorical(logits=logits), Normal(loc, log_scale.exp())).log_prob(x)
+    assert th.all(reference == -th.inf)
+    mixture = ParticleMixture(logits.requires_grad_(grad), loc, log_scale.exp(), log_scale=log_scale)
+    with th.set_grad_enabled(grad):
+        got = mixture.log_prob(x)
+    assert th.all(got == -th.inf), got
+    assert th.all(fused.mixture_log_prob(logits, loc, log_scale, x) == -th.inf)
+    # finite points are unchanged by the guard
+    near = th.zeros(4, 2)
+    expected = MixtureSameFamily(Categorical(logits=logits.detach()), Normal(loc, log_scale.exp())).log_prob(near)
+    with th.set_grad_enabled(grad):
+        np.testing.assert_allclose(mixture.log_prob(near).detach().numpy(), expected.sum(-1).numpy(), rtol=1e-5)

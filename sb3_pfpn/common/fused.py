@@ -52,8 +52,13 @@ _LOG_2 = math.log(2.0)
 
 
 def _softmax_parts(x: th.Tensor, dim: int = -1) -> tuple[th.Tensor, th.Tensor]:
-    """``softmax(x)`` over ``dim`` (a new tensor) and ``logsumexp(x)`` with ``dim`` kept, from one ``exp``."""
-    shift = x.amax(dim=dim, keepdim=True)
+    """``softmax(x)`` over ``dim`` (a new tensor) and ``logsumexp(x)`` with ``dim`` kept, from one ``exp``.
+
+    Where every entry is ``-inf`` (a density whose particles all underflow) the logsumexp is
+    ``-inf``, as torch's: the shift is floored at the lowest float, so it never subtracts ``-inf``
+    from ``-inf`` (a NaN).
+    """
+    shift = x.amax(dim=dim, keepdim=True).clamp_min_(th.finfo(x.dtype).min)
     e = (x - shift).exp_()
     total = e.sum(dim=dim, keepdim=True)
     return e.div_(total), total.log_().add_(shift)
@@ -383,7 +388,7 @@ class _SquashedSampleLogProb(th.autograd.Function):
         # the density of the draw: log sum_k w_k N(x; mu_k, sigma_k) - log(1 - tanh(x)^2)
         z = (x - mu).mul_(inv_sigma)
         r = th.addcmul(lt, z, z, value=-0.5).sub_(lsd)
-        r_top = r.amax(dim=0, keepdim=True)
+        r_top = r.amax(dim=0, keepdim=True).clamp_min_(th.finfo(r.dtype).min)  # -inf, not NaN, at underflow
         r = r.sub_(r_top).exp_()
         r_total = r.sum(dim=0, keepdim=True)
         r.div_(r_total)  # responsibilities

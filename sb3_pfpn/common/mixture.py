@@ -110,7 +110,8 @@ def _log_density_nograd(
     joint = th.addcmul(log_weights.detach() - log_scale.detach(), z, z, value=-0.5)
     # logsumexp written out: torch's kernel guards infinities with a dozen extra small ops (the
     # joint is finite here), which costs more than the rest of the score at acting batch sizes
-    shift = joint.amax(dim=-1, keepdim=True)
+    # (the shift floored at the lowest float: where every particle underflows the result is -inf, not NaN)
+    shift = joint.amax(dim=-1, keepdim=True).clamp_min_(th.finfo(joint.dtype).min)
     return (joint - shift).exp_().sum(dim=-1).log_().add_(shift.squeeze(-1) - _HALF_LOG_2PI)
 
 
