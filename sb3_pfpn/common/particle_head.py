@@ -30,10 +30,10 @@ from torch import nn
 from sb3_pfpn.common.mixture import ParticleMixture, softmax
 
 __all__ = [
+    "NOT_COUNTED",
     "RESAMPLE_TARGETS",
     "ParticleHead",
     "ResamplePlan",
-    "NOT_COUNTED",
     "called_from_collection",
     "even_particles",
     "init_logits_layer",
