@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import signal
 import sys
@@ -149,8 +150,23 @@ def _job_fields(args: argparse.Namespace) -> dict[str, int]:
 
 
 def _report(results: str, out_dir: str | None, command: str | None) -> None:
+    import importlib
+
     from sb3_pfpn.benchmark.report import plot_curves, write_report
     from sb3_pfpn.benchmark.run import load_records
+
+    missing = []
+    for module in ("rliable", "matplotlib"):
+        try:
+            importlib.import_module(module)
+        except ImportError:
+            missing.append(module)
+    if missing:
+        raise SystemExit(
+            f"python -m sb3_pfpn.benchmark: every record is in {results}, but the report needs "
+            f"{' and '.join(missing)}: pip install 'sb3-pfpn[bench]', then "
+            f"python -m sb3_pfpn.benchmark report --results {results}"
+        )
 
     records = load_records(results)
     if not records:
@@ -208,6 +224,12 @@ def main(argv: list[str] | None = None) -> None:
     job.add_argument("--threads", type=int, default=1, help="torch threads")
     job.add_argument("--device", default="cpu", help="torch device")
     job.add_argument(
+        "--record-out",
+        default=None,
+        help="write the record to this JSON file instead of appending it to --results (how the local engine's driver "
+        "collects it)",
+    )
+    job.add_argument(
         "--policy-kwargs", type=json.loads, default={}, help="further policy kwargs as JSON, e.g. '{\"logits_gain\": 1.0}'"
     )
     _add_job_options(job)
@@ -247,6 +269,10 @@ def main(argv: list[str] | None = None) -> None:
             eval_stochastic=args.eval_stochastic,
             protocol=args.protocol,
         )
+        from sb3_pfpn.benchmark.engines import lock_key, watch_driver
+
+        watch_driver()  # started by the local engine: exit when its driver dies
+        lock = lock_key(args.results, j.key)  # a second process for this key waits until this one ends
         if j.key in {r.get("key") for r in load_records(args.results)}:
             print(f"{j.key} is already in {args.results}; skipped")
             return
@@ -259,7 +285,13 @@ def main(argv: list[str] | None = None) -> None:
             checkpoint_dir=args.checkpoint_dir,
             checkpoint_freq=args.checkpoint_freq,
         )
-        append_record(args.results, record)
+        if args.record_out:  # the driver appends it
+            out = Path(args.record_out)
+            out.with_suffix(".tmp").write_text(json.dumps(record), encoding="utf-8")
+            os.replace(out.with_suffix(".tmp"), out)
+        else:
+            append_record(args.results, record)
+        lock.close()
         print(f"{j.key}: final {record['final_return']:.1f}, AUC {record['auc']:.1f}, {record['wall_s']:.0f} s")
     else:
         if args.engine == "ray":

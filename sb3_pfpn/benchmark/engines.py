@@ -11,10 +11,14 @@ sb3_pfpn.benchmark run``):
   failed jobs only when every attempt failed;
 - a progress bar (tqdm) shows jobs done, running and failed, with an ETA.
 
-``local`` runs each job as its own process on this machine (``python -m sb3_pfpn.benchmark job``),
-which appends its record to the results file under a file lock, as before. ``ray`` runs each job
-as a Ray task (``ray.remote`` with ``num_cpus``/``num_gpus``) that *returns* its record; only
-the driver appends, so the machines need no shared file system. A task whose worker process or
+In both engines only the driver appends to the results file. ``local`` runs each job as its own
+process on this machine (``python -m sb3_pfpn.benchmark job --record-out <log_dir>/<key>.record.json``),
+which writes its record to that file; the driver appends it to the results and removes it. A job
+process watches its driver and exits within a second when the driver dies (even by SIGKILL), and
+holds a lock on its key while it runs, so a restarted driver never runs a job twice at once; a
+record a job finished while its driver was down is appended by the next driver without a rerun.
+``ray`` runs each job as a Ray task (``ray.remote`` with ``num_cpus``/``num_gpus``) that *returns*
+its record, so the machines need no shared file system. A task whose worker process or
 node dies is rescheduled by Ray itself (``max_retries``, ``SYSTEM_RETRIES`` times, Ray's
 convention for system failures); the driver appends a key once, however often a result for it
 arrives.
@@ -43,10 +47,15 @@ __all__ = [
     "ENGINES",
     "RAY_INSTALL",
     "SYSTEM_RETRIES",
+    "DRIVER_PID_ENV",
     "attempt_job",
     "failures_path",
     "import_ray",
+    "lock_key",
+    "read_record",
+    "record_path",
     "run_grid",
+    "watch_driver",
 ]
 
 #: The engines of :func:`run_grid`.
@@ -182,6 +191,8 @@ class _Driver:
                 return False
             if outcome.get("record") is not None:
                 append_record(self.results, outcome["record"])
+            if outcome.get("record_file") is not None:  # the local job's hand-over file, now in the results
+                Path(outcome["record_file"]).unlink(missing_ok=True)
             self.done.add(job.key)
             self.latency[job.key] = time.perf_counter() - self.submitted[job.key]
             self.progress.done += 1
@@ -235,6 +246,66 @@ def _drive(
                 pending.append(job)
 
 
+#: The environment variable through which a local job process learns its driver's pid (it exits when the driver dies).
+DRIVER_PID_ENV = "SB3_PFPN_DRIVER_PID"
+
+
+def record_path(log_dir: Path, job: Job) -> Path:
+    """Where the local engine's job process writes its record for the driver: ``<log_dir>/<key>.record.json``."""
+    return log_dir / (job.key.replace("/", "_") + ".record.json")
+
+
+def read_record(path: Path, key: str) -> dict[str, Any] | None:
+    """The finished record a job process left at ``path`` for ``key``, or None (no file, a partial or another job's)."""
+    import json
+
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return record if isinstance(record, dict) and record.get("key") == key else None
+
+
+def watch_driver(interval: float = 0.5) -> None:
+    """In a local job process: exit as soon as the driver that started it is gone.
+
+    Does nothing unless :data:`DRIVER_PID_ENV` names the driver. A daemon thread compares the
+    parent pid with it every ``interval`` seconds; once the driver has died (SIGKILL included) the
+    process exits at once, so a restarted driver never finds the old job still running (a
+    resumable job continues from its last checkpoint).
+    """
+    import threading
+
+    driver = os.environ.get(DRIVER_PID_ENV)
+    if not driver:
+        return
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != int(driver):
+                os._exit(75)  # EX_TEMPFAIL: stopped because the driver is gone
+            time.sleep(interval)
+
+    threading.Thread(target=watch, name="sb3-pfpn-driver-watch", daemon=True).start()
+
+
+def lock_key(results: str | Path, key: str) -> Any:
+    """Hold an exclusive lock on a job's key while it runs: a second process for the key waits here.
+
+    :param results: the results file (the locks live in ``<results stem>.locks/``)
+    :param key: the job's key
+    :return: the open lock file (the lock is held until it is closed or the process exits)
+    """
+    import fcntl
+
+    results = Path(results)
+    folder = results.with_name(results.stem + ".locks")
+    folder.mkdir(parents=True, exist_ok=True)
+    handle = (folder / (key.replace("/", "_") + ".lock")).open("w", encoding="utf-8")
+    fcntl.flock(handle, fcntl.LOCK_EX)
+    return handle
+
+
 def _log_outcome(code: int, log: Path) -> Outcome:
     """A failed job process's outcome from its exit code and the end of its log."""
     text = log.read_text(encoding="utf-8", errors="replace") if log.exists() else ""
@@ -254,30 +325,44 @@ def _run_local(
     options: dict[str, str | None],
     log_dir: Path,
 ) -> None:
-    """Each job as ``python -m sb3_pfpn.benchmark job`` (it appends its own record), ``workers`` at a time.
+    """Each job as ``python -m sb3_pfpn.benchmark job --record-out ...``, ``workers`` at a time.
 
-    When the driver stops (Ctrl-C, SIGTERM), the job processes in flight are terminated, so a
-    restarted driver never runs a job twice at the same time.
+    The job process writes its record to :func:`record_path`; this driver appends it to the
+    results (it alone writes there) and removes the file. When the driver stops (Ctrl-C,
+    SIGTERM) the job processes in flight are terminated; when it is killed outright they see it
+    gone and exit (:data:`DRIVER_PID_ENV`), and a job's lock on its key keeps a restarted driver's
+    process for it waiting until the old one has exited.
     """
     import subprocess
 
     log_dir.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
+    env[DRIVER_PID_ENV] = str(os.getpid())
     processes: set[subprocess.Popen] = set()
 
     def launch(job: Job) -> Outcome:
         log = log_dir / (job.key.replace("/", "_") + ".log")
+        out = record_path(log_dir, job)
+        finished = read_record(out, job.key)  # a job that finished while no driver was there to append it
+        if finished is not None:
+            return {"ok": True, "record": finished, "record_file": out}
+        out.unlink(missing_ok=True)
         attempt = driver.attempts.get(job.key, 0) + 1
         with log.open("w" if attempt == 1 else "a", encoding="utf-8") as f:
             if attempt > 1:
                 f.write(f"\n===== attempt {attempt} =====\n")
                 f.flush()
-            command = job.command(str(driver.results), threads=str(threads), device=device, **options)
+            command = job.command(str(driver.results), threads=str(threads), device=device, record_out=str(out), **options)
             process = subprocess.Popen(command, stdout=f, stderr=subprocess.STDOUT, env=env)
             processes.add(process)
             code = process.wait()
             processes.discard(process)
-        return {"ok": True, "record": None} if code == 0 else _log_outcome(code, log)
+        if code != 0:
+            return _log_outcome(code, log)
+        record = read_record(out, job.key)
+        if record is None:  # exit code 0 without a record: the key was already in the results
+            return {"ok": True, "record": None}
+        return {"ok": True, "record": record, "record_file": out}
 
     with cf.ThreadPoolExecutor(max_workers=workers) as pool:
 

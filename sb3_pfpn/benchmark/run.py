@@ -17,6 +17,7 @@ import platform
 import shlex
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -230,19 +231,32 @@ def check_env_id(env_id: str) -> None:
 def load_records(path: str | Path) -> list[dict[str, Any]]:
     """Every record of a JSONL results file (none if it does not exist).
 
+    A last line without its newline that is not valid JSON is a write that was cut short (a
+    writer killed mid-line): it is not a record, and is skipped with a warning;
+    :func:`append_record` moves it to ``<results>.partial`` before it appends.
+
     :param path: the results file
-    :raises ValueError: naming the line when a line is not valid JSON (a corrupt file is never rewritten)
+    :raises ValueError: naming the line when another line is not valid JSON (a corrupt file is never rewritten)
     """
     path = Path(path)
     if not path.exists():
         return []
     records = []
-    for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+    text = path.read_text(encoding="utf-8")
+    lines = text.splitlines()
+    for number, line in enumerate(lines, start=1):
         if not line.strip():
             continue
         try:
             records.append(json.loads(line))
         except json.JSONDecodeError as error:
+            if number == len(lines) and not text.endswith("\n"):
+                warnings.warn(
+                    f"{path}:{number} is a record cut short (no newline, not valid JSON); skipped, and moved to "
+                    f"{path}.partial at the next append",
+                    stacklevel=2,
+                )
+                continue
             raise ValueError(
                 f"{path}:{number} is not valid JSON ({error.msg}); fix or remove that line (the file is left as it is)"
             ) from error
@@ -250,13 +264,19 @@ def load_records(path: str | Path) -> list[dict[str, Any]]:
 
 
 def append_record(path: str | Path, record: dict[str, Any]) -> None:
-    """Append one JSON line under an exclusive lock (safe for concurrent writers)."""
+    """Append one JSON line under an exclusive lock (safe for concurrent writers).
+
+    A last line cut short by a writer that was killed (no newline at the end of the file) is
+    first moved to ``<path>.partial``, so the new record starts a line of its own and nothing
+    written is lost.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("a", encoding="utf-8") as f:
+    with path.open("a+b") as f:
         fcntl.flock(f, fcntl.LOCK_EX)
         try:
-            f.write(json.dumps(record) + "\n")
+            _set_aside_partial_line(f, path)
+            f.write((json.dumps(record) + "\n").encode("utf-8"))
             f.flush()
         finally:
             fcntl.flock(f, fcntl.LOCK_UN)
@@ -272,6 +292,23 @@ def _make_envs(job: Job, step: int = 0) -> tuple[VecEnv, VecEnv]:
         env = VecNormalize(env, **settings["normalize"])
         eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
     return env, eval_env
+
+
+def _set_aside_partial_line(f: Any, path: Path) -> None:
+    """Move an unterminated last line of the open (locked) file ``f`` to ``<path>.partial``."""
+    size = f.seek(0, os.SEEK_END)
+    if size == 0:
+        return
+    f.seek(size - 1)
+    if f.read(1) == b"\n":
+        return
+    f.seek(0)
+    data = f.read()
+    start = data.rfind(b"\n") + 1
+    with open(f"{path}.partial", "ab") as partial:
+        partial.write(data[start:] + b"\n")
+    f.truncate(start)
+    f.seek(start)
 
 
 def build_model(job: Job, tensorboard_log: str | None = None, device: str = "cpu") -> tuple[BaseAlgorithm, VecEnv]:
