@@ -44,10 +44,10 @@ from sb3_pfpn.benchmark.grid import Job
 from sb3_pfpn.benchmark.run import append_record, load_records, run_job
 
 __all__ = [
+    "DRIVER_PID_ENV",
     "ENGINES",
     "RAY_INSTALL",
     "SYSTEM_RETRIES",
-    "DRIVER_PID_ENV",
     "attempt_job",
     "failures_path",
     "import_ray",
