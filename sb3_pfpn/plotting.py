@@ -40,6 +40,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
+from sb3_pfpn.common.checks import check_saved_model
 from sb3_pfpn.common.mixture import ParticleMixture
 from sb3_pfpn.common.particle_head import ParticleHead
 
@@ -256,8 +257,7 @@ def load_model(path: str | Path, algo: str) -> BaseAlgorithm:
     key = algo.lower()
     if key not in table:
         raise ValueError(f"Unknown algo {algo!r}; choose one of {sorted(table)}")
-    if not Path(path).exists():
-        raise FileNotFoundError(f"No saved model at {path}")
+    check_saved_model(path, table[key])
     return table[key].load(str(path), device="cpu")
 
 

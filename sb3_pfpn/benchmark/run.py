@@ -35,6 +35,7 @@ from torch import nn
 
 from sb3_pfpn.benchmark.checkpoint import Checkpoint, CheckpointCallback, restore_rng
 from sb3_pfpn.benchmark.grid import Job
+from sb3_pfpn.common.checks import check_saved_model
 
 __all__ = [
     "TRAIN_STAT_KEYS",
@@ -344,6 +345,7 @@ def _resume_model(
     folder = checkpoint.current
     if isinstance(env, VecNormalize):
         env = VecNormalize.load(str(folder / "vecnormalize.pkl"), env.venv)
+    check_saved_model(folder / "model.zip", ALGO_CLASSES[job.algo])  # a damaged checkpoint is named, not unpickled
     model = ALGO_CLASSES[job.algo].load(folder / "model.zip", env=env, device=device, tensorboard_log=tensorboard_log)
     if (folder / "replay_buffer.pkl").exists() and hasattr(model, "load_replay_buffer"):
         model.load_replay_buffer(folder / "replay_buffer.pkl")

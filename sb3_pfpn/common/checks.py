@@ -4,11 +4,19 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Iterable, Sequence
+from pathlib import Path
 
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["GAUSSIAN_ONLY_KWARGS", "check_box_space", "check_particle_kwargs", "check_unknown_kwargs"]
+__all__ = [
+    "GAUSSIAN_ONLY_KWARGS",
+    "SAVED_MODEL_MEMBERS",
+    "check_box_space",
+    "check_particle_kwargs",
+    "check_saved_model",
+    "check_unknown_kwargs",
+]
 
 #: SB3 policy arguments that only make sense for a Gaussian policy; PFPN and DISCRETE policies refuse them.
 GAUSSIAN_ONLY_KWARGS = frozenset({"log_std_init", "full_std", "use_expln", "squash_output", "clip_mean"})
@@ -120,3 +128,86 @@ def check_unknown_kwargs(kwargs: dict, known: Iterable[str], owner: str) -> None
         f"{owner} got unknown policy_kwargs: {', '.join(hints)}. Accepted: {', '.join(known)}. "
         "Gaussian-only options (log_std_init, full_std, use_expln, squash_output) do not apply to this policy."
     )
+
+
+#: The members every ``model.save`` zip has (SB3 2.x).
+SAVED_MODEL_MEMBERS: tuple[str, ...] = ("data", "policy.pth", "pytorch_variables.pth", "_stable_baselines3_version")
+#: Packages whose modules :func:`check_saved_model` may import to look up a saved policy class.
+_POLICY_PACKAGES = ("stable_baselines3.", "sb3_contrib.", "sb3_pfpn.")
+
+
+def _pickled_class_name(serialized: str) -> str | None:
+    """``module.Name`` of a base64 pickle that is only a class reference (read from its opcodes, never run)."""
+    import base64
+    import binascii
+    import pickletools
+
+    try:
+        ops = list(pickletools.genops(base64.b64decode(serialized)))
+    except (binascii.Error, ValueError):
+        return None
+    allowed = {"PROTO", "FRAME", "SHORT_BINUNICODE", "BINUNICODE", "MEMOIZE", "STACK_GLOBAL", "GLOBAL", "STOP"}
+    if any(op.name not in allowed for op, _, _ in ops):
+        return None
+    strings = [arg for op, arg, _ in ops if op.name in ("SHORT_BINUNICODE", "BINUNICODE")]
+    globals_ = [arg for op, arg, _ in ops if op.name == "GLOBAL"]
+    if globals_:
+        return str(globals_[0]).replace(" ", ".")
+    return ".".join(str(s) for s in strings[:2]) if len(strings) == 2 else None
+
+
+def check_saved_model(path: str | Path, algo: type | None = None) -> None:
+    """Check a ``model.save`` zip before loading it: complete, with SB3's members, and of ``algo``.
+
+    SB3's own ``load`` says ``No data found in the saved file`` of a truncated file and fails
+    deep inside unpickling for a model of another algorithm; this names the problem. Nothing in
+    the file is unpickled: the saved policy class is read from its pickle's opcodes.
+
+    :param path: the ``.zip`` file
+    :param algo: the algorithm class that will load it (``PPO``, ``SAC``, ...), or None
+    :raises FileNotFoundError: when there is no such file
+    :raises ValueError: when it is damaged, truncated, lacks a member, or holds another algorithm's policy
+    """
+    import json
+    import zipfile
+
+    path = Path(path)
+    if not path.exists() and path.with_suffix(".zip").exists():
+        path = path.with_suffix(".zip")
+    if not path.is_file():
+        raise FileNotFoundError(f"no saved model at {path}")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = set(archive.namelist())
+            missing = [m for m in SAVED_MODEL_MEMBERS if m not in names]
+            if missing:
+                raise ValueError(
+                    f"{path} is not a complete Stable-Baselines3 model: it lacks {missing} (a model.save zip has "
+                    f"{list(SAVED_MODEL_MEMBERS)}); it was damaged or is another kind of zip"
+                )
+            bad = archive.testzip()
+            if bad is not None:
+                raise ValueError(f"{path} is damaged: the member {bad!r} fails its CRC check")
+            data = json.loads(archive.read("data"))
+    except zipfile.BadZipFile as error:
+        raise ValueError(f"{path} is damaged or truncated: not a complete zip archive ({error})") from error
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise ValueError(f"{path} is damaged: its 'data' member is not JSON ({error})") from error
+    if algo is None:
+        return
+    name = _pickled_class_name(str(data.get("policy_class", {}).get(":serialized:", "")))
+    if name is None or not name.startswith(_POLICY_PACKAGES):
+        return  # a class we do not import to look at: SB3's load decides
+    import importlib
+
+    module, _, qualname = name.rpartition(".")
+    try:
+        policy_class = getattr(importlib.import_module(module), qualname)
+    except (ImportError, AttributeError):
+        return
+    bases = tuple(set(getattr(algo, "policy_aliases", {}).values()))
+    if bases and not issubclass(policy_class, bases):
+        raise ValueError(
+            f"{path} holds a {policy_class.__name__} ({name}), which {algo.__name__} does not use; "
+            f"load it with the algorithm that saved it (the file's policy is not one of {algo.__name__}'s)"
+        )
