@@ -1,6 +1,6 @@
 """``learn()`` throughput and ``predict()`` latency: SB3's Gaussian ``MlpPolicy`` vs ``PFPNMlpPolicy``.
 
-BENCHMARKS.md §1 (cost); ``scripts/bench_throughput.py`` is the command line. Every config runs
+The cost tier (docs/guide/benchmark.md, 'The tiers'); ``scripts/bench_throughput.py`` is the command line. Every config runs
 the same hyperparameters (the PFPN reference's Bullet settings, :data:`ALGOS`) in one process
 with ``torch.set_num_threads(1)``, alternated over rounds: round ``r`` runs every config once
 (Gaussian, PFPN n=10, 35, ...) on a fresh model with seed ``seed + r``, so slow drifts of the

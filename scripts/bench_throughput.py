@@ -1,6 +1,6 @@
 """``learn()`` throughput and ``predict()`` latency: SB3's Gaussian ``MlpPolicy`` vs ``PFPNMlpPolicy``.
 
-BENCHMARKS.md §1 (cost). A thin command line over :func:`sb3_pfpn.throughput.bench_env` (the
+The cost tier (docs/guide/benchmark.md, 'The tiers'). A thin command line over :func:`sb3_pfpn.throughput.bench_env` (the
 protocols are described there). ``--algo`` picks PPO, SAC or TD3; round ``r`` runs every config
 (Gaussian, PFPN n=10, 35, 100, ...) once with seed ``--seed + r``; ``--block-steps K``
 interleaves the configs of a round in ``learn(K)`` blocks so every config sees the same phases of

@@ -1,4 +1,4 @@
-"""Short learning comparison: SB3's Gaussian ``MlpPolicy`` vs ``PFPNMlpPolicy`` (BENCHMARKS.md §2, quick tier).
+"""Short learning comparison: SB3's Gaussian ``MlpPolicy`` vs ``PFPNMlpPolicy`` (the quick tier of docs/guide/benchmark.md).
 
 ``--algo ppo`` (default) or ``--algo sac``; SAC uses rl-baselines3-zoo's Pendulum-v1 SAC settings
 (:data:`SAC_KWARGS`: one env, no normalisation, lr 1e-3, SB3 defaults otherwise).

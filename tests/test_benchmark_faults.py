@@ -130,3 +130,14 @@ def test_run_without_the_bench_extra_keeps_every_record_and_names_the_extra(tmp_
     assert out.returncode != 0
     assert "pip install 'sb3-pfpn[bench]'" in out.stderr and f"every record is in {results}" in out.stderr
     assert len(load_records(results)) == 1
+
+
+def test_a_published_grid_is_found_by_its_name_outside_a_checkout(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    from sb3_pfpn.benchmark.gridfile import GridError, load_grid, packaged_grids_dir
+
+    for name in ("quick", "quick.yml", "benchmarks/grids/quick.yml"):  # from a folder without benchmarks/
+        assert load_grid(name).name == "quick"
+    assert (packaged_grids_dir() / "paper_budget.yml").is_file()
+    with pytest.raises(GridError, match=r"no grid file .*nosuch.*published: full, paper_budget, quick"):
+        load_grid(tmp_path / "nosuch")

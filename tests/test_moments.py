@@ -1,4 +1,4 @@
-"""Optimizer moments of resampled entries (spec/PFPN.md §3): revived entries get their target's
+"""Optimizer moments of resampled entries (docs/algorithms/pfpn.md): revived entries get their target's
 moments, so their next steps are no larger than with the stale-moment reference; zeroing them
 (the old rule) amplifies those steps and is shown to fail the same check."""
 

@@ -1,4 +1,4 @@
-"""The weight statistics count only states acted on while collecting inside ``learn()`` (spec/PFPN.md §3):
+"""The weight statistics count only states acted on while collecting inside ``learn()`` (docs/algorithms/pfpn.md):
 ``predict()`` and ``evaluate_policy`` outside it never change them, stochastic or not; and the
 statistics are those of per-step updates although they are folded once per rollout."""
 

@@ -1,4 +1,4 @@
-"""Reference-reproducibility switches (spec/PFPN.md): the logits-layer gain and the TD3/DDPG
+"""Reference-reproducibility switches (docs/algorithms/pfpn.md): the logits-layer gain and the TD3/DDPG
 tanh-space revival jitter; each is checked against the rule it claims."""
 
 from __future__ import annotations

@@ -47,3 +47,29 @@ def test_the_argv_handed_to_the_zoo_names_the_resolved_file(tmp_path: Path, monk
     dpg = ["--algo", "dpg", "--env", "Pendulum-v1"]
     assert with_conf_file(dpg) == [*dpg, "--conf-file", str(packaged_conf_dir() / "dpg.yml")]
     assert with_conf_file(["--algo", "ppo", "--env", "CartPole-v1"]) == ["--algo", "ppo", "--env", "CartPole-v1"]
+
+
+def test_an_unregistered_env_without_conf_file_is_named_not_a_key_error() -> None:
+    from sb3_pfpn.zoo.train import train
+
+    with pytest.raises(SystemExit, match=r"'NoSuchEnv-v0' is not registered with gymnasium"):
+        train(["--algo", "ppo", "--env", "NoSuchEnv-v0"])
+
+
+def test_a_pfpn_knob_at_the_top_level_is_sent_to_policy_kwargs(tmp_path: Path) -> None:
+    from sb3_pfpn.zoo.train import train
+
+    conf = tmp_path / "bad.yml"
+    conf.write_text("Pendulum-v1:\n  policy: PFPNMlpPolicy\n  n_timesteps: 1000\n  n_particles: 5\n", encoding="utf-8")
+    with pytest.raises(SystemExit, match=r"\['n_particles'\] at the top level.*policy_kwargs: \"dict\(n_particles=5\)\""):
+        train(["--algo", "ppo", "--env", "Pendulum-v1", "--conf-file", str(conf)])
+
+
+def test_conf_prints_the_packaged_yaml_path(capsys: pytest.CaptureFixture[str]) -> None:
+    from sb3_pfpn.zoo.conf import main
+
+    main(["ppo"])
+    path = Path(capsys.readouterr().out.strip())
+    assert path.name == "ppo.yml" and path.is_file()
+    with pytest.raises(SystemExit, match="ships no zoo hyperparameters for 'nope'"):
+        main(["nope"])

@@ -1,4 +1,4 @@
-# The full tier (BENCHMARKS.md §2): PPO and SAC, Gaussian vs DISCRETE vs PFPN (DISCRETE has no SAC
+# The full tier (docs/guide/benchmark.md, 'The tiers'): PPO and SAC, Gaussian vs DISCRETE vs PFPN (DISCRETE has no SAC
 # policy), 5 Bullet tasks, 5 seeds, 1-3M steps: 125 jobs, days on 2 cores, so it is run on a cluster:
 #   ray start --head                     # on the head node; `ray start --address=HEAD:6379` on the others
 #   python -m sb3_pfpn.benchmark run --grid benchmarks/grids/full.yml --engine ray --address auto

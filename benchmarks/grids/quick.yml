@@ -1,4 +1,4 @@
-# The quick tier (BENCHMARKS.md §2): PPO, Gaussian vs DISCRETE vs PFPN, 2 Bullet tasks, 5 seeds, 300k steps.
+# The quick tier (docs/guide/benchmark.md, 'The tiers'): PPO, Gaussian vs DISCRETE vs PFPN, 2 Bullet tasks, 5 seeds, 300k steps.
 # About 30 x 9 min on the 2-core machine; the results page's table comes from this grid.
 #   python -m sb3_pfpn.benchmark run --grid benchmarks/grids/quick.yml --workers 2
 name: quick

@@ -1,8 +1,9 @@
 """Benchmark runner: a grid of (algorithm x policy family x env x seed) jobs, run and aggregated.
 
-BENCHMARKS.md §2: policies side by side (SB3's Gaussian ``MlpPolicy``, the DISCRETE baseline
-``DiscretizedMlpPolicy``, ``PFPNMlpPolicy``) under the same hyperparameters, periodic evaluation
-of the deterministic policy on a separate env, final return and area under the curve,
+The learning tiers (docs/guide/benchmark.md, 'The tiers'): policies side by side (SB3's
+Gaussian ``MlpPolicy``, the DISCRETE baseline ``DiscretizedMlpPolicy``, ``PFPNMlpPolicy``) under
+the same hyperparameters, periodic evaluation of the deterministic policy on a separate env,
+final return and area under the curve,
 interquartile mean with 95% stratified-bootstrap confidence intervals (rliable).
 
 - :mod:`~sb3_pfpn.benchmark.grid`: the settings and the jobs (each job is one command line);

@@ -2,7 +2,7 @@
 
 Examples::
 
-    # the quick tier (BENCHMARKS.md §2), two jobs at a time, then the table and the curves
+    # the quick tier (docs/guide/benchmark.md, 'The tiers'), two jobs at a time, then the table and the curves
     python -m sb3_pfpn.benchmark run --algos ppo --policies gaussian discrete pfpn \\
         --envs HalfCheetahBulletEnv-v0 ReacherBulletEnv-v0 --seeds 0 1 2 --timesteps 300000 \\
         --results benchmarks/results/quick_tier.jsonl --workers 2

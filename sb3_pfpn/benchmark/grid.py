@@ -2,7 +2,7 @@
 
 Every policy family of one algorithm trains with the same hyperparameters; only the policy
 alias and its own knobs (``n_particles`` for PFPN, ``n_bins`` for DISCRETE) differ. The
-settings are the PFPN reference's for the Bullet tasks (spec/PFPN.md §6): separate actor and
+settings are the PFPN reference's for the Bullet tasks (docs/guide/benchmark.md, 'The settings'): separate actor and
 critic MLPs [256, 256], ReLU, orthogonal init, gamma 0.99, lr 3e-4; PPO with 2048-transition
 rollouts, minibatch 128, 10 epochs, clip 0.2, GAE 0.95, advantage normalisation, grad-norm
 clip 1.0; SAC with batch 256, buffer 1e6, one gradient step per env step. Observations and

@@ -27,7 +27,7 @@ from typing import Any
 
 from sb3_pfpn.benchmark.grid import ALGO_SETTINGS, POLICY_FAMILIES, PROTOCOLS, Job
 
-__all__ = ["GRID_FIELDS", "GridError", "GridSpec", "check_grid", "load_grid"]
+__all__ = ["GRID_FIELDS", "GridError", "GridSpec", "check_grid", "load_grid", "packaged_grids_dir", "resolve_grid_path"]
 
 #: The keys of a grid file, with what each must be.
 GRID_FIELDS: dict[str, str] = {
@@ -221,16 +221,55 @@ def check_grid(data: Any, source: str = "grid") -> GridSpec:
     )
 
 
-def load_grid(path: str | Path) -> GridSpec:
-    """Read and check a grid YAML file.
+def packaged_grids_dir() -> Path:
+    """The folder of the published grids: ``sb3_pfpn/benchmark_grids/`` in a wheel, ``benchmarks/grids/`` in a checkout.
 
-    :param path: the file
+    :raises FileNotFoundError: when neither is there (a broken install)
+    """
+    package = Path(__file__).resolve().parents[1]
+    for folder in (package / "benchmark_grids", package.parent / "benchmarks" / "grids"):
+        if (folder / "quick.yml").is_file():
+            return folder
+    raise FileNotFoundError(f"sb3-pfpn's published grids are missing from {package}: reinstall sb3-pfpn.")
+
+
+def resolve_grid_path(path: str | Path) -> Path:
+    """A grid file's path: the path itself when it exists, else the published grid of that name.
+
+    ``quick``, ``quick.yml`` and ``benchmarks/grids/quick.yml`` all find the packaged quick tier
+    outside a source checkout.
+
+    :param path: a path or a published grid's name
+    :return: the file to read (it may not exist: :func:`load_grid` says so)
+    """
+    path = Path(path)
+    if path.is_file():
+        return path
+    name = path.name if path.suffix in (".yml", ".yaml") else f"{path.name}.yml"
+    try:
+        packaged = packaged_grids_dir() / name
+    except FileNotFoundError:
+        return path
+    return packaged if packaged.is_file() else path
+
+
+def load_grid(path: str | Path) -> GridSpec:
+    """Read and check a grid YAML file (or a published grid by name, :func:`resolve_grid_path`).
+
+    :param path: the file, or ``quick`` / ``full`` / ``paper_budget``
     :return: the checked grid
     :raises GridError: naming the file and every problem (a missing file, bad YAML, unknown names, bad budgets)
     """
     import yaml
 
-    path = Path(path)
+    asked = Path(path)
+    path = resolve_grid_path(path)
+    if not path.is_file():
+        try:
+            shipped = ", ".join(sorted(p.stem for p in packaged_grids_dir().glob("*.yml")))
+        except FileNotFoundError:
+            shipped = "none"
+        raise GridError(f"there is no grid file {asked}, and no published grid of that name (published: {shipped})")
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except OSError as error:

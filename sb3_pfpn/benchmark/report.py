@@ -3,8 +3,8 @@
 Per (algorithm, env, policy): the IQM across seeds of the final return and of the area under
 the curve, each with a 95% bootstrap confidence interval (rliable's stratified bootstrap; with
 one task it resamples the seeds), plus the median and min-max. Across envs, where an anchor
-score exists (the rl-baselines3-zoo Gaussian results of BENCHMARKS.md), the final return divided
-by the anchor is aggregated the same way.
+score exists (rl-baselines3-zoo's benchmark of tuned Gaussian policies, docs/guide/benchmark.md
+'Reference scores'), the final return divided by the anchor is aggregated the same way.
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ import numpy as np
 
 __all__ = ["ANCHORS", "aggregate", "display_label", "plot_curves", "write_report"]
 
-#: rl-baselines3-zoo benchmark scores (Gaussian, tuned, gSDE, budget in steps), from BENCHMARKS.md.
+#: rl-baselines3-zoo benchmark scores (Gaussian, tuned, gSDE, budget in steps), from rl-baselines3-zoo's
+#: benchmark.md (docs/guide/benchmark.md, 'Reference scores').
 ANCHORS: dict[tuple[str, str], tuple[float, str]] = {
     ("ppo", "HalfCheetahBulletEnv-v0"): (2925.0, "2M"),
     ("ppo", "AntBulletEnv-v0"): (2866.0, "2M"),
@@ -182,7 +183,7 @@ def write_report(records: list[dict[str, Any]], path: str | Path, title: str, co
         lines += [
             "",
             "Final return divided by the rl-baselines3-zoo anchor (Gaussian, tuned, gSDE, longer budget; "
-            "BENCHMARKS.md), IQM across all runs of all listed envs:",
+            "docs/guide/benchmark.md), IQM across all runs of all listed envs:",
             "",
             "| algo | policy | envs | runs per env | normalized final IQM [95% CI] |",
             "|---|---|---|---|---|",

@@ -1,7 +1,7 @@
 """DISCRETE baseline: a categorical over fixed, uniform bins per action dimension.
 
 Tang & Agrawal, "Discretizing Continuous Action Space for On-Policy Optimization"
-(AAAI 2020, arXiv 1901.10500), the DISCRETE baseline of the PFPN paper (spec/PFPN.md §5):
+(AAAI 2020, arXiv 1901.10500), the DISCRETE baseline of the PFPN paper (docs/algorithms/discrete.md):
 dimension ``j`` can take the ``n_bins`` values ``low_j + i (high_j - low_j) / (n_bins - 1)``,
 ``i = 0 .. n_bins - 1``, each dimension an independent categorical whose logits come from the
 policy network. Unlike PFPN the atoms never move and have no width.

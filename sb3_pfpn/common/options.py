@@ -50,8 +50,8 @@ class ParticleOptions:
         live particles; ``"all"``: among all particles, dead ones included (the reference's
         PPO Bullet setting)
     :param reset_moments: give every revived entry its target's optimizer moments (ours: its
-        next steps are then its target's, see spec/PFPN.md §3); ``False`` leaves them stale as
-        the reference does
+        next steps are then its target's, see docs/algorithms/pfpn.md, 'Resampling dead
+        particles'); ``False`` leaves them stale as the reference does
     :param logits_gain: orthogonal-init gain of the logits layer. ``None``: the reference's 1.0
         for on-policy policies (with ``ortho_init``; ``ON_POLICY_LOGITS_GAIN``), PyTorch's
         default ``Linear`` init for off-policy actors (as SB3 initialises their Gaussian heads);

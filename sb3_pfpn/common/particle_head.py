@@ -737,7 +737,7 @@ class ParticleHead(nn.Module):
         shared and stays. A copy then starts with its target's moments under the same bias
         correction, so its next steps are its target's (they coincide while their gradients
         do), never the amplified steps that zeroed moments give once ``step`` is large
-        (spec/PFPN.md §3).
+        (docs/algorithms/pfpn.md, 'Resampling dead particles').
         """
         rows = th.as_tensor(plan.rows, dtype=th.long)
         row_src = th.as_tensor(plan.row_sources, dtype=th.long)

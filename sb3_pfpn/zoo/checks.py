@@ -163,7 +163,10 @@ def _has_entry(conf_file: Path, env_id: str) -> bool:
     entries = _read_conf(str(conf_file))
     from rl_zoo3.exp_manager import ExperimentManager
 
-    return env_id in entries or "default" in entries or (ExperimentManager.is_atari(env_id) and "atari" in entries)
+    if env_id in entries or "default" in entries:
+        return True
+    # rl_zoo3's is_atari looks the id up in gymnasium's registry: an unregistered id is no Atari game
+    return env_id in gym.registry and "atari" in entries and ExperimentManager.is_atari(env_id)
 
 
 def resolve_conf_file(algo: str, env_id: str, conf_file: str | None) -> str | None:
@@ -352,6 +355,15 @@ def _check_policy_kwargs(policy_class: type[BasePolicy], policy_kwargs: dict[str
         raise ValueError(f"Bad policy_kwargs for {owner}: {error}") from error
 
 
+def _policy_argument_names() -> set[str]:
+    """The knobs of the PFPN and DISCRETE policies (what a YAML may misplace at the top level)."""
+    import dataclasses
+
+    from sb3_pfpn.common.options import ParticleOptions
+
+    return {f.name for f in dataclasses.fields(ParticleOptions)} | {"n_bins", "temperature", "action_range"}
+
+
 def check_hyperparams(hyperparams: dict[str, Any], algo: str, env_id: str) -> None:
     """Refuse a zoo hyperparameter entry that would fail (or silently misbehave) once training starts.
 
@@ -373,6 +385,14 @@ def check_hyperparams(hyperparams: dict[str, Any], algo: str, env_id: str) -> No
         options = ", ".join(f"{k} ({ZOO_PASSED_ARGS[k]})" for k in passed)
         raise ValueError(f"{where} set {passed}, which the zoo passes itself: use the command-line options {options}.")
     known = (accepted_names(algo_class) - set(ZOO_PASSED_ARGS)) | ZOO_KEYS
+    policy_knobs = sorted(k for k in hyperparams if k not in known and k in _policy_argument_names())
+    if policy_knobs:
+        example = ", ".join(f"{k}={hyperparams[k]!r}" for k in policy_knobs)
+        them = "them" if len(policy_knobs) > 1 else "it"
+        raise ValueError(
+            f"{where} set {policy_knobs} at the top level, but they are the policy's arguments: move {them} into "
+            f'policy_kwargs, e.g. policy_kwargs: "dict({example})"'
+        )
     unknown = [_hint(k, known) for k in hyperparams if k not in known]
     if unknown:
         raise ValueError(
