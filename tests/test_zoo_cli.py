@@ -476,3 +476,15 @@ def test_study_table_lists_every_trial_best_first_and_refuses_a_missing_study(tm
         main(["--storage", str(tmp_path / "none.log"), "--study-name", "knobs"])
     with pytest.raises(ValueError, match=r"'other' is not in .* \(its studies: \['knobs'\]\)"):
         study_rows(storage, "other")
+
+
+def test_enjoy_names_a_truncated_model_as_damaged(tmp_path: Path) -> None:
+    from stable_baselines3 import PPO
+
+    log_path = tmp_path / "logs" / "ppo" / "Pendulum-v1_1"
+    log_path.mkdir(parents=True)
+    PPO("PFPNMlpPolicy", "Pendulum-v1", n_steps=64, batch_size=32, device="cpu").save(log_path / "Pendulum-v1.zip")
+    whole = (log_path / "Pendulum-v1.zip").read_bytes()
+    (log_path / "Pendulum-v1.zip").write_bytes(whole[: len(whole) // 3])
+    with pytest.raises(SystemExit, match=r"sb3-pfpn-enjoy: error: .*Pendulum-v1.zip is damaged or truncated"):
+        enjoy(["--algo", "ppo", "--env", "Pendulum-v1", "-f", str(tmp_path / "logs"), "--no-render"])

@@ -182,8 +182,8 @@ def check_saved_model(path: str | Path, algo: type | None = None) -> None:
             missing = [m for m in SAVED_MODEL_MEMBERS if m not in names]
             if missing:
                 raise ValueError(
-                    f"{path} is not a complete Stable-Baselines3 model: it lacks {missing} (a model.save zip has "
-                    f"{list(SAVED_MODEL_MEMBERS)}); it was damaged or is another kind of zip"
+                    f"{path} is damaged or truncated, or not a model.save zip: it lacks {missing} (a Stable-Baselines3 "
+                    f"model has {list(SAVED_MODEL_MEMBERS)})"
                 )
             bad = archive.testzip()
             if bad is not None:
