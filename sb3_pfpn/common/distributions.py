@@ -27,6 +27,8 @@ class PFPNDistribution(Distribution):
 
     #: The rule of :meth:`mode` (the policy copies its head's ``deterministic_action`` here).
     deterministic_action: str = "top"
+    #: What :meth:`entropy` returns (the policy sets it from its ``entropy_bonus`` option).
+    entropy_bonus: str = "weights"
     #: Whether :meth:`sample` also scores its draw for the :meth:`log_prob` call that follows
     #: (the policy's ``forward`` sets it; ``predict()`` only samples and leaves it off).
     score_draws: bool = False
@@ -111,7 +113,12 @@ class PFPNDistribution(Distribution):
         return self.distribution.log_prob(actions)
 
     def entropy(self) -> th.Tensor:
-        """Weight entropy summed over dimensions ``(B,)`` (the reference implementation's choice)."""
+        """What ``ent_coef`` rewards, ``(B,)``: the weight entropy summed over dimensions (the
+        reference's; ``entropy_bonus="weights"``), or ``-log pi(a)`` at one reparameterised draw
+        ``a`` (``"mixture"``): an unbiased one-draw estimate of the mixture's differential entropy
+        whose gradient also reaches the particles' means and stds."""
+        if self.entropy_bonus == "mixture":
+            return -self.distribution.rsample_and_log_prob()[1]
         return self.distribution.weight_entropy()
 
     def sample(self) -> th.Tensor:

@@ -24,6 +24,8 @@ __all__ = [
 #: 1.0 since sb3-pfpn 0.2 (0.1 used SB3's action-head 0.01; the A/B behind the change is on the
 #: results page).
 ON_POLICY_LOGITS_GAIN = 1.0
+#: What ``ent_coef`` rewards (:class:`ParticleOptions`'s ``entropy_bonus``).
+ENTROPY_BONUSES = ("weights", "mixture")
 #: The on-policy default of sb3-pfpn 0.1 (SB3's action-head gain): benchmark records whose settings
 #: name no ``logits_gain`` were made with it.
 LEGACY_ON_POLICY_LOGITS_GAIN = 0.01
@@ -69,6 +71,17 @@ class ParticleOptions:
         weight-averaged particle action ``sum_k w_k f(mu_k)``; ``"density"`` (ours), the particle
         mean where the mixture density is highest. Training is the same under every rule;
         TD3/DDPG actors, whose action *is* the top particle, accept only ``"top"``
+    :param entropy_bonus: what an on-policy algorithm's ``ent_coef`` rewards (on-policy policies
+        only): ``"weights"`` (reference), the categorical entropy of the weights summed over
+        dimensions, which rewards only spreading weight over the particles; ``"mixture"`` (ours),
+        a one-draw estimate of the mixture's own differential entropy, ``-log pi(a)`` at a
+        reparameterised draw ``a`` (unbiased in value; its gradient flows through the draw), which
+        also rewards the particles' spread: wider stds and means further apart
+    :param logits_bound: a floor on the weights' temperature (ours; ``None``: the reference's
+        unbounded logits): the logits become ``b * tanh(l / b)``, so within a dimension two weights
+        differ by at most a factor ``exp(2 b)`` and the top weight of ``n`` particles is at most
+        ``exp(2 b) / (exp(2 b) + n - 1)`` (0.69 at ``b = 1.5``, ``n = 10``): the weights cannot
+        collapse onto one particle, however sharp the gradient pushes them
     """
 
     n_particles: int = 10
@@ -82,6 +95,8 @@ class ParticleOptions:
     resample_jitter: float | None = None
     resample_criterion: str = "max"
     deterministic_action: str = "top"
+    entropy_bonus: str = "weights"
+    logits_bound: float | None = None
 
     def __post_init__(self) -> None:
         check_particle_kwargs(self.n_particles, self.resample_interval, self.resample_threshold)
@@ -103,6 +118,13 @@ class ParticleOptions:
                 f"resample_criterion must be one of {RESAMPLE_CRITERIA}, got {self.resample_criterion!r} "
                 "('max' is the reference's)"
             )
+        if self.entropy_bonus not in ENTROPY_BONUSES:
+            raise ValueError(
+                f"entropy_bonus must be one of {ENTROPY_BONUSES}, got {self.entropy_bonus!r} ('weights' is the reference's)"
+            )
+        bound = self.logits_bound
+        if bound is not None and not (isinstance(bound, (int, float)) and not isinstance(bound, bool) and bound > 0):
+            raise ValueError(f"logits_bound must be None (the reference's unbounded logits) or a number > 0, got {bound!r}")
         if self.resample_targets not in RESAMPLE_TARGETS:
             raise ValueError(f"resample_targets must be one of {RESAMPLE_TARGETS}, got {self.resample_targets!r}")
 
@@ -129,8 +151,14 @@ class ParticleOptions:
                 "resample_jitter is the tanh-space revival jitter of off-policy (squashed) actors "
                 "(SAC/TD3/DDPG/TQC/CrossQ); on-policy particles are jittered by their target's std. Drop resample_jitter."
             )
+        if self.entropy_bonus != "weights" and squashed:
+            raise ValueError(
+                "entropy_bonus chooses what an on-policy ent_coef rewards; off-policy actors (SAC/TQC/CrossQ) "
+                "already score their draws by the mixture's exact density. Drop entropy_bonus."
+            )
         kwargs = self.to_kwargs()
         kwargs.pop("n_particles")
+        kwargs.pop("entropy_bonus")  # the distribution's, not the head's
         return ParticleHead(latent_dim, loc, std, squashed=squashed, **kwargs)
 
 

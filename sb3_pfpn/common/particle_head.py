@@ -34,6 +34,7 @@ __all__ = [
     "RESAMPLE_TARGETS",
     "ParticleHead",
     "ResamplePlan",
+    "bound_logits",
     "called_from_collection",
     "even_particles",
     "init_logits_layer",
@@ -202,6 +203,7 @@ class ParticleHead(nn.Module):
         resample_criterion: str = "max",
         deterministic_action: str = "top",
         squashed: bool = False,
+        logits_bound: float | None = None,
     ) -> None:
         super().__init__()
         m, n = loc.shape
@@ -223,6 +225,7 @@ class ParticleHead(nn.Module):
         self.resample_criterion = resample_criterion
         self.deterministic_action = deterministic_action
         self.squashed = squashed
+        self.logits_bound = logits_bound
         self.logits_net = nn.Linear(latent_dim, m * n)
         if logits_gain is not None:
             init_logits_layer(self.logits_net, logits_gain)
@@ -279,7 +282,9 @@ class ParticleHead(nn.Module):
         return (
             f"action_dim={self.action_dim}, n_particles={self.n_particles}, squashed={self.squashed}, "
             f"loc in {span}, std in [{float(std.min()):.3g}, {float(std.max()):.3g}], learn_std={self.learn_std}, "
-            f"logits_gain={self.logits_gain}, deterministic_action={self.deterministic_action!r}, {resample}"
+            f"logits_gain={self.logits_gain}, deterministic_action={self.deterministic_action!r}, "
+            + (f"logits_bound={self.logits_bound}, " if self.logits_bound is not None else "")
+            + resample
         )
 
     def __getattr__(self, name: str) -> Any:
@@ -308,7 +313,8 @@ class ParticleHead(nn.Module):
         """
         # the layer's own call would add a second module call per acting step; it is always a Linear
         layer = self.logits_net
-        return F.linear(latent, layer.weight, layer.bias).view(-1, self.action_dim, self.n_particles)
+        logits = F.linear(latent, layer.weight, layer.bias).view(-1, self.action_dim, self.n_particles)
+        return logits if self.logits_bound is None else bound_logits(logits, self.logits_bound)
 
     def particle_major_logits(self, latent: th.Tensor) -> th.Tensor:
         """The logits of :meth:`forward` in the ``(n, m, B)`` layout of the fused SAC pass.
@@ -322,7 +328,8 @@ class ParticleHead(nn.Module):
         m, n = self.action_dim, self.n_particles
         weight = self.logits_net.weight.view(m, n, -1).transpose(0, 1).reshape(m * n, -1)
         bias = self.logits_net.bias.view(m, n).t().reshape(m * n, 1)
-        return th.addmm(bias, weight, latent.t()).view(n, m, -1)
+        logits = th.addmm(bias, weight, latent.t()).view(n, m, -1)
+        return logits if self.logits_bound is None else bound_logits(logits, self.logits_bound)
 
     @property
     def std(self) -> th.Tensor:
@@ -801,6 +808,16 @@ def called_from_collection(policy: object, depth: int = 8) -> bool:
         child = code.co_name
         frame = frame.f_back
     return False
+
+
+def bound_logits(logits: th.Tensor, bound: float) -> th.Tensor:
+    """The weights' temperature floor ``b * tanh(l / b)`` (``logits_bound``), elementwise: any layout.
+
+    :param logits: raw logits, any shape
+    :param bound: ``b > 0``
+    :return: logits in ``(-b, b)``, same shape
+    """
+    return th.tanh(logits / bound).mul_(bound)
 
 
 def init_logits_layer(layer: nn.Linear, gain: float) -> None:

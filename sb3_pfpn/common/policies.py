@@ -104,6 +104,7 @@ class PFPNOnPolicyMixin:
         """Create the networks and the optimizer (SB3's ``_build`` with a particle head)."""
         self._build_mlp_extractor()  # type: ignore[attr-defined]
         self.action_dist = PFPNDistribution(int(np.prod(self.action_space.shape)))  # type: ignore[attr-defined]
+        self.action_dist.entropy_bonus = self.particle_options.entropy_bonus
         self.action_net = self.make_particle_head(self.mlp_extractor.latent_dim_pi)  # type: ignore[attr-defined]
         self.value_net = nn.Linear(self.mlp_extractor.latent_dim_vf, 1)  # type: ignore[attr-defined]
         if self.ortho_init:  # type: ignore[attr-defined]
