@@ -121,6 +121,7 @@ def _grid(args: argparse.Namespace) -> list[Job]:
         "n_bins",
         "eval_stochastic",
         "protocol",
+        "variants",
     )
     try:
         data: dict[str, Any] = dict(GRID_DEFAULTS)
@@ -132,7 +133,7 @@ def _grid(args: argparse.Namespace) -> list[Job]:
             raise GridError("give --envs (or a --grid file)")
         if args.results is None:
             raise GridError(f"{args.grid} names no results file; pass --results")
-        data.update({k: getattr(args, k) for k in fields if getattr(args, k) is not None})
+        data.update({k: getattr(args, k) for k in fields if getattr(args, k, None) is not None})
         if isinstance(data["timesteps"], dict):  # --algos and --envs pick from the file's budgets
             data["timesteps"] = {
                 a: {e: n for e, n in steps.items() if e in data["envs"]} if isinstance(steps, dict) else steps
@@ -232,6 +233,12 @@ def main(argv: list[str] | None = None) -> None:
     job.add_argument(
         "--policy-kwargs", type=json.loads, default={}, help="further policy kwargs as JSON, e.g. '{\"logits_gain\": 1.0}'"
     )
+    job.add_argument(
+        "--hyperparams",
+        type=json.loads,
+        default={},
+        help="algorithm hyperparameters over the settings, e.g. '{\"ent_coef\": 0.01}'",
+    )
     _add_job_options(job)
     report = sub.add_parser("report", help="rebuild the rliable table and the PNG curves from a results file")
     report.add_argument("--results", required=True, help="JSONL results file")
@@ -266,6 +273,7 @@ def main(argv: list[str] | None = None) -> None:
             args.timesteps,
             **_job_fields(args),
             policy_kwargs=args.policy_kwargs,
+            hyperparams=args.hyperparams,
             eval_stochastic=args.eval_stochastic,
             protocol=args.protocol,
         )

@@ -29,7 +29,7 @@ from typing import Any
 from sb3_pfpn.common.options import ON_POLICY_LOGITS_GAIN
 from sb3_pfpn.train import PPO_REFERENCE_KWARGS
 
-__all__ = ["ALGO_SETTINGS", "POLICY_FAMILIES", "PROTOCOLS", "Job", "expand_grid"]
+__all__ = ["ALGO_SETTINGS", "ENV_WRAPPED_FAMILIES", "POLICY_FAMILIES", "PROTOCOLS", "Job", "expand_grid"]
 
 _NET = {"net_arch": {"pi": [256, 256], "vf": [256, 256]}, "activation_fn": "relu", "ortho_init": True}
 
@@ -76,11 +76,17 @@ PROTOCOLS: dict[str, dict[str, dict[str, Any]]] = {
 }
 
 #: family -> (SB3 policy alias, the algorithms it runs with, the family's own knob or None).
+#: ``multicategorical`` is SB3's own ``MlpPolicy`` on the env seen through
+#: :class:`~sb3_pfpn.envs.binned.BinnedActions` (``MultiDiscrete`` indices of DISCRETE's bins):
+#: SB3's ``MultiCategoricalDistribution``, the stock reference point for DISCRETE.
 POLICY_FAMILIES: dict[str, tuple[str, tuple[str, ...], str | None]] = {
     "gaussian": ("MlpPolicy", ("ppo", "a2c", "sac"), None),
     "discrete": ("DiscretizedMlpPolicy", ("ppo", "a2c"), "n_bins"),
+    "multicategorical": ("MlpPolicy", ("ppo", "a2c"), "n_bins"),
     "pfpn": ("PFPNMlpPolicy", ("ppo", "a2c", "sac"), "n_particles"),
 }
+#: Families whose knob sets the env's action wrapper (recorded as the settings' ``action_bins``), not the policy.
+ENV_WRAPPED_FAMILIES = frozenset({"multicategorical"})
 
 
 @dataclass(frozen=True)
@@ -103,6 +109,8 @@ class Job:
     :param protocol: a key of :data:`PROTOCOLS`: ``"benchmark"`` (the default: 8 PPO envs and
         ``VecNormalize``) or ``"paper"`` (the reference's: one env, no normalisation); enters the
         settings and key only when not the default
+    :param hyperparams: algorithm hyperparameters of this job over the algorithm's settings (a
+        study: ``{"ent_coef": 0.01}``); they enter the label, the settings and the key when given
     """
 
     algo: str
@@ -117,6 +125,7 @@ class Job:
     policy_kwargs: dict[str, Any] = field(default_factory=dict, hash=False)
     eval_stochastic: bool = False
     protocol: str = "benchmark"
+    hyperparams: dict[str, Any] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
         if self.algo not in ALGO_SETTINGS:
@@ -137,8 +146,10 @@ class Job:
             )
         if not isinstance(self.eval_stochastic, bool):
             raise ValueError(f"eval_stochastic must be True or False, got {self.eval_stochastic!r}")
-        if not isinstance(self.policy_kwargs, dict) or not all(isinstance(k, str) for k in self.policy_kwargs):
-            raise ValueError(f"policy_kwargs must be a dict with string keys, got {self.policy_kwargs!r}")
+        for name in ("policy_kwargs", "hyperparams"):
+            value = getattr(self, name)
+            if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
+                raise ValueError(f"{name} must be a dict with string keys, got {value!r}")
         for name in ("seed", "timesteps", "eval_freq", "eval_episodes", "n_particles", "n_bins"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < (0 if name == "seed" else 1):
@@ -154,18 +165,23 @@ class Job:
         """The family with its knob: ``gaussian``, ``discrete11``, ``pfpn10``."""
         knob = POLICY_FAMILIES[self.family][2]
         label = self.family + (str(getattr(self, knob)) if knob else "")
-        if self.policy_kwargs:
-            label += "[" + ",".join(f"{k}={v}" for k, v in sorted(self.policy_kwargs.items())) + "]"
+        changed = {**self.policy_kwargs, **self.hyperparams}
+        if changed:
+            label += "[" + ",".join(f"{k}={v}" for k, v in sorted(changed.items())) + "]"
         return label
 
     def settings(self) -> dict[str, Any]:
         """Everything that determines the run apart from the seed (recorded with the result)."""
         override = PROTOCOLS[self.protocol][self.algo]
         algo = {**ALGO_SETTINGS[self.algo], **override}
-        algo["hyperparams"] = {**ALGO_SETTINGS[self.algo]["hyperparams"], **override.get("hyperparams", {})}
+        algo["hyperparams"] = {
+            **ALGO_SETTINGS[self.algo]["hyperparams"],
+            **override.get("hyperparams", {}),
+            **self.hyperparams,
+        }
         policy_kwargs = dict(algo["policy_kwargs"])
         knob = POLICY_FAMILIES[self.family][2]
-        if knob:
+        if knob and self.family not in ENV_WRAPPED_FAMILIES:
             policy_kwargs[knob] = getattr(self, knob)
         policy_kwargs.update(self.policy_kwargs)
         if self.family == "pfpn" and self.algo in ("ppo", "a2c"):
@@ -183,6 +199,8 @@ class Job:
             "eval_freq": self.eval_freq,
             "eval_episodes": self.eval_episodes,
         }
+        if self.family in ENV_WRAPPED_FAMILIES:
+            settings["action_bins"] = getattr(self, knob)  # type: ignore[arg-type]
         if self.eval_stochastic:
             settings["eval_stochastic"] = True
         if self.protocol != "benchmark":
@@ -209,6 +227,8 @@ class Job:
         argv += ["--n-particles", str(self.n_particles), "--n-bins", str(self.n_bins), "--results", results]
         if self.policy_kwargs:
             argv += ["--policy-kwargs", json.dumps(self.policy_kwargs, sort_keys=True)]
+        if self.hyperparams:
+            argv += ["--hyperparams", json.dumps(self.hyperparams, sort_keys=True)]
         if self.eval_stochastic:
             argv += ["--eval-stochastic"]
         if self.protocol != "benchmark":

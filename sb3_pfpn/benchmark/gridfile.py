@@ -20,7 +20,7 @@ the field and the fix, before anything runs or is written.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from itertools import product
 from pathlib import Path
 from typing import Any
@@ -44,6 +44,7 @@ GRID_FIELDS: dict[str, str] = {
     "n_bins": "a positive integer (DISCRETE bins per action dimension; default 11)",
     "eval_stochastic": "true or false (also evaluate the stochastic policy at every point; default false)",
     "protocol": f"one of {sorted(PROTOCOLS)} (default 'benchmark'; 'paper' is the reference's 1 env, no normalisation)",
+    "variants": "{family: [{policy_kwargs: {...}, hyperparams: {...}}, ...]}: extra jobs of a listed family (optional)",
     "results": "the default results file (optional; --results overrides it)",
 }
 _REQUIRED = ("algos", "policies", "envs", "seeds", "timesteps")
@@ -70,6 +71,8 @@ class GridSpec:
     :param name: the grid's name
     :param eval_stochastic: also evaluate the stochastic policy at every point
     :param protocol: a key of :data:`~sb3_pfpn.benchmark.grid.PROTOCOLS`
+    :param variants: family -> extra jobs' ``{"policy_kwargs": ..., "hyperparams": ...}`` (each
+        runs next to the family's default job, for every algorithm, env and seed)
     """
 
     algos: list[str]
@@ -85,9 +88,11 @@ class GridSpec:
     name: str = "grid"
     eval_stochastic: bool = False
     protocol: str = "benchmark"
+    variants: dict[str, list[dict[str, dict[str, Any]]]] = field(default_factory=dict)
 
     def jobs(self) -> list[Job]:
-        """Every valid (algo, family, env, seed) job, seeds outermost (as :func:`~sb3_pfpn.benchmark.grid.expand_grid`)."""
+        """Every valid (algo, family, env, seed) job and its variants, seeds outermost (as
+        :func:`~sb3_pfpn.benchmark.grid.expand_grid`)."""
         return [
             Job(
                 algo,
@@ -101,9 +106,12 @@ class GridSpec:
                 n_bins=self.n_bins,
                 eval_stochastic=self.eval_stochastic,
                 protocol=self.protocol,
+                policy_kwargs=dict(variant.get("policy_kwargs", {})),
+                hyperparams=dict(variant.get("hyperparams", {})),
             )
             for seed, algo, env_id, family in product(self.seeds, self.algos, self.envs, self.policies)
             if algo in POLICY_FAMILIES[family][1]
+            for variant in [{}, *self.variants.get(family, [])]
         ]
 
 
@@ -156,6 +164,43 @@ def _budgets(value: Any, algos: list[str], envs: list[str], problems: list[str])
     return budgets
 
 
+def _variants(value: Any, policies: list[str], algos: list[str], problems: list[str]) -> dict[str, list[dict[str, Any]]]:
+    """``variants``, every entry checked: a listed family, only ``policy_kwargs`` / ``hyperparams``
+    mappings, hyperparameters the grid's algorithms take."""
+    import inspect
+
+    if not isinstance(value, dict):
+        problems.append(f"variants: must be {GRID_FIELDS['variants']}, got {value!r}")
+        return {}
+    out: dict[str, list[dict[str, Any]]] = {}
+    for family, entries in value.items():
+        if family not in policies:
+            problems.append(f"variants: {family!r} is not one of the grid's policies {policies}; list it there")
+            continue
+        if not isinstance(entries, list) or not entries:
+            problems.append(f"variants.{family}: must be a non-empty list of {{policy_kwargs: ..., hyperparams: ...}}")
+            continue
+        for i, entry in enumerate(entries):
+            where = f"variants.{family}[{i}]"
+            if not isinstance(entry, dict) or not entry or set(entry) - {"policy_kwargs", "hyperparams"}:
+                problems.append(f"{where}: must be a mapping of policy_kwargs and/or hyperparams, got {entry!r}")
+                continue
+            for key, mapping in entry.items():
+                if not isinstance(mapping, dict) or not all(isinstance(k, str) for k in mapping):
+                    problems.append(f"{where}.{key}: must be a mapping with string keys, got {mapping!r}")
+            for algo in algos:
+                if algo not in ALGO_SETTINGS or not isinstance(entry.get("hyperparams", {}), dict):
+                    continue
+                from sb3_pfpn.benchmark.run import ALGO_CLASSES
+
+                accepted = set(inspect.signature(ALGO_CLASSES[algo].__init__).parameters)
+                for name in entry.get("hyperparams", {}):
+                    if name not in accepted:
+                        problems.append(f"{where}.hyperparams: {ALGO_CLASSES[algo].__name__} takes no {name!r}")
+        out[family] = [e for e in entries if isinstance(e, dict)]
+    return out
+
+
 def check_grid(data: Any, source: str = "grid") -> GridSpec:
     """Check a grid mapping (a parsed YAML file) and return it as a :class:`GridSpec`.
 
@@ -203,6 +248,7 @@ def check_grid(data: Any, source: str = "grid") -> GridSpec:
         for algo in algos:
             if algo in ALGO_SETTINGS and algo not in PROTOCOLS[protocol]:
                 problems.append(f"protocol: {protocol!r} has no settings for {algo!r} (it has {sorted(PROTOCOLS[protocol])})")
+    variants = _variants(data.get("variants", {}), policies, algos, problems)
     if problems:
         raise GridError(f"{source} cannot run:\n" + "\n".join(f"  - {p}" for p in problems))
     results = data.get("results")
@@ -217,6 +263,7 @@ def check_grid(data: Any, source: str = "grid") -> GridSpec:
         name=name,
         eval_stochastic=eval_stochastic,
         protocol=str(protocol),
+        variants=variants,
         **knobs,
     )
 

@@ -34,7 +34,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize, sync_envs_nor
 from torch import nn
 
 from sb3_pfpn.benchmark.checkpoint import Checkpoint, CheckpointCallback, restore_rng
-from sb3_pfpn.benchmark.grid import Job
+from sb3_pfpn.benchmark.grid import ENV_WRAPPED_FAMILIES, Job
 from sb3_pfpn.common.checks import check_saved_model
 
 __all__ = [
@@ -287,8 +287,13 @@ def _make_envs(job: Job, step: int = 0) -> tuple[VecEnv, VecEnv]:
     """The job's training and evaluation envs, seeded ``seed + step`` and ``seed + 10_000 + step``."""
     check_env_id(job.env_id)
     settings = job.settings()
-    env = make_vec_env(job.env_id, n_envs=settings["n_envs"], seed=job.seed + step)
-    eval_env = make_vec_env(job.env_id, n_envs=1, seed=job.seed + 10_000 + step)
+    wrap: dict[str, Any] = {}
+    if job.family in ENV_WRAPPED_FAMILIES:  # SB3's MultiCategorical over DISCRETE's bins
+        from sb3_pfpn.envs.binned import BinnedActions
+
+        wrap = {"wrapper_class": BinnedActions, "wrapper_kwargs": {"n_bins": job.n_bins}}
+    env = make_vec_env(job.env_id, n_envs=settings["n_envs"], seed=job.seed + step, **wrap)
+    eval_env = make_vec_env(job.env_id, n_envs=1, seed=job.seed + 10_000 + step, **wrap)
     if settings["normalize"] is not None:
         env = VecNormalize(env, **settings["normalize"])
         eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
