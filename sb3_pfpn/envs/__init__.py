@@ -5,6 +5,9 @@
 - ``sb3_pfpn/PuddleWorld-v0`` (episodes cut at 5000 steps, as in the DPG paper);
 - ``sb3_pfpn/MultiGoal-v0`` and ``sb3_pfpn/MultiGoal1D-v0``, the PFPN reference's multi-goal
   toys (its ``TwoDimensionBandit-v0`` / ``OneDimensionBandit-v0``, episodes cut at 10 steps).
+
+And a wrapper: :class:`~sb3_pfpn.envs.binned.BinnedActions` shows a Box-action env through
+``MultiDiscrete`` bin indices (SB3's own categorical policies over DISCRETE's bins).
 """
 
 from __future__ import annotations
@@ -14,10 +17,11 @@ from typing import Any
 import gymnasium as gym
 
 from sb3_pfpn.envs.bandit import ContinuousBanditEnv
+from sb3_pfpn.envs.binned import BinnedActions
 from sb3_pfpn.envs.multigoal import MultiGoalEnv
 from sb3_pfpn.envs.puddle import PuddleWorldEnv
 
-__all__ = ["ContinuousBanditEnv", "MultiGoalEnv", "PuddleWorldEnv", "register_envs"]
+__all__ = ["BinnedActions", "ContinuousBanditEnv", "MultiGoalEnv", "PuddleWorldEnv", "register_envs"]
 
 
 def register_envs() -> None:
