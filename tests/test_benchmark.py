@@ -188,7 +188,7 @@ def test_bad_grid_file_lists_every_problem_before_any_job(tmp_path: Path) -> Non
         assert problem in out.stderr, out.stderr
     assert not results.exists() and not (tmp_path / "logs").exists()
     missing = _cli("run", "--grid", str(tmp_path / "nope.yml"), "--results", str(results), cwd=tmp_path)
-    assert missing.returncode != 0 and "cannot read the grid file" in missing.stderr
+    assert missing.returncode != 0 and "there is no grid file" in missing.stderr and "nope.yml" in missing.stderr
 
 
 def test_local_engine_records_a_failed_job_and_retries_it(tmp_path: Path) -> None:

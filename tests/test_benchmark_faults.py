@@ -139,5 +139,5 @@ def test_a_published_grid_is_found_by_its_name_outside_a_checkout(tmp_path: Path
     for name in ("quick", "quick.yml", "benchmarks/grids/quick.yml"):  # from a folder without benchmarks/
         assert load_grid(name).name == "quick"
     assert (packaged_grids_dir() / "paper_budget.yml").is_file()
-    with pytest.raises(GridError, match=r"no grid file .*nosuch.*published: full, paper_budget, quick"):
+    with pytest.raises(GridError, match=r"no grid file .*nosuch.*published: exploration, full, paper_budget, quick"):
         load_grid(tmp_path / "nosuch")
