@@ -7,6 +7,7 @@ gymnasium environments; ``sb3_pfpn.DPG`` is the COPDAC-Q/GQ algorithm of Silver 
 
 from pathlib import Path
 
+from sb3_pfpn import _moved
 from sb3_pfpn.common.callbacks import PFPNLoggerCallback
 from sb3_pfpn.common.discrete import (
     DiscretizedActorCriticCnnPolicy,
@@ -29,6 +30,7 @@ __version__ = (Path(__file__).parent / "version.txt").read_text(encoding="utf-8"
 
 register()
 register_envs()
+_moved.install()  # the 0.2 paths of the modules that moved to sb3_pfpn.experiments
 
 __all__ = [
     "DPG",

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from sb3_pfpn.benchmark.report import plot_curves, write_report
 from sb3_pfpn.benchmark.run import load_records
-from sb3_pfpn.experiments.ablation_report import diagnostics_table, plot_diagnostics, returns_table
+from sb3_pfpn.experiments.pfpn_claims.ablation_report import diagnostics_table, plot_diagnostics, returns_table
 
 
 def main() -> None:

@@ -1,7 +1,7 @@
 """The DPG paper's bandit (section 5.1) by its protocol: COPDAC-B vs SAC-B at m = 10, 25, 50.
 
 Every (m, method, config, seed) is one job (the methods, configs and runs live in
-:mod:`sb3_pfpn.dpg.bandit_experiment`); finished jobs are appended to ``<out>/bandit.jsonl``
+:mod:`sb3_pfpn.experiments.dpg_paper.bandit`); finished jobs are appended to ``<out>/bandit.jsonl``
 (cost curve subsampled to ~60 log-spaced points, and the selection metric) and a rerun skips them.
 Selection: per (m, method), the config with the lowest mean over the seeds of
 ``log10(mean cost of theta over the last 10% of batches)`` (a diverged run counts as +inf).
@@ -28,7 +28,7 @@ import numpy as np
 import torch as th
 
 from sb3_pfpn.benchmark.run import append_record, load_records, machine_info
-from sb3_pfpn.dpg.bandit_experiment import METHODS, final_log_cost, run_config, subsample, sweep_configs
+from sb3_pfpn.experiments.dpg_paper.bandit import METHODS, final_log_cost, run_config, subsample, sweep_configs
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt

@@ -1,6 +1,6 @@
 """Updates per second of DPG's incremental mode, linear (tile-coded) and MLP actors.
 
-The measurement lives in :mod:`sb3_pfpn.dpg.bench` (see its docstring). Writes
+The measurement lives in :mod:`sb3_pfpn.experiments.cost.dpg_updates` (see its docstring). Writes
 ``<out>/<name>.json`` and ``<name>.md``; with ``--baseline old.json`` the table sets each row
 next to the stored baseline's (same machine and date required for a fair ratio: both files
 name their machine, date and load average).
@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_pfpn.benchmark.run import machine_info
-from sb3_pfpn.dpg.bench import CONFIGS, bench
+from sb3_pfpn.experiments.cost.dpg_updates import CONFIGS, bench
 
 
 def main() -> None:

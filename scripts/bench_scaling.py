@@ -1,6 +1,6 @@
 """PFPN's cost against the Gaussian as m (action dimensions) x n (particles) grows, with peak memory.
 
-Thin command line over :func:`sb3_pfpn.costs.scaling_table` (PPO, the reference's Bullet settings,
+Thin command line over :func:`sb3_pfpn.experiments.cost.scaling.scaling_table` (PPO, the reference's Bullet settings,
 a synthetic env whose step is nearly free, so the ratio is the policies' alone). Writes
 ``<out>/scaling_ppo.json`` (every run, machine, command) and ``<out>/scaling_ppo.md``.
 
@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 from sb3_pfpn.benchmark.run import machine_info
-from sb3_pfpn.costs import scaling_table
+from sb3_pfpn.experiments.cost.scaling import scaling_table
 
 
 def main() -> None:

@@ -1,10 +1,10 @@
 """``learn()`` throughput and ``predict()`` latency: SB3's Gaussian ``MlpPolicy`` vs ``PFPNMlpPolicy``.
 
-The cost tier (docs/guide/benchmark.md, 'The tiers'). A thin command line over :func:`sb3_pfpn.throughput.bench_env` (the
-protocols are described there). ``--algo`` picks PPO, SAC or TD3; round ``r`` runs every config
-(Gaussian, PFPN n=10, 35, 100, ...) once with seed ``--seed + r``; ``--block-steps K``
-interleaves the configs of a round in ``learn(K)`` blocks so every config sees the same phases of
-a shared machine. Results: ``<out>/throughput_<algo>_<env>.json`` (every raw timing, machine,
+The cost tier (docs/guide/benchmark.md, 'The tiers'). A thin command line over
+:func:`~sb3_pfpn.experiments.cost.throughput.bench_env` (the protocols are described there).
+``--algo`` picks PPO, SAC or TD3; round ``r`` runs every config (Gaussian, PFPN n=10, 35, 100,
+...) once with seed ``--seed + r``; ``--block-steps K`` interleaves the configs of a round in
+``learn(K)`` blocks so every config sees the same phases of a shared machine. Results: ``<out>/throughput_<algo>_<env>.json`` (every raw timing, machine,
 versions, command) and ``<out>/throughput_<algo>_<env>.md`` (table).
 
 Examples::
@@ -20,7 +20,7 @@ import argparse
 
 import torch as th
 
-from sb3_pfpn.throughput import ALGOS, BenchSettings, bench_env
+from sb3_pfpn.experiments.cost.throughput import ALGOS, BenchSettings, bench_env
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import torch as th
 
-from sb3_pfpn.experiments.deterministic_rules import evaluate_saved_runs, rules_table
+from sb3_pfpn.experiments.pfpn_claims.deterministic_rules import evaluate_saved_runs, rules_table
 
 
 def main() -> None:

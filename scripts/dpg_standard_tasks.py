@@ -1,7 +1,7 @@
 """DPG paper, section 5.2, by its protocol: COPDAC-Q vs SAC vs OffPAC on the same tile-coded features.
 
-The learners and the protocol live in :mod:`sb3_pfpn.dpg.standard_tasks` and
-:mod:`sb3_pfpn.dpg.baselines`. Phase 1 runs every config of each method's grid on the
+The learners and the protocol live in :mod:`sb3_pfpn.experiments.dpg_paper.standard_tasks` and
+:mod:`sb3_pfpn.experiments.dpg_paper.learners`. Phase 1 runs every config of each method's grid on the
 ``--select-seeds``; phase 2 reruns each (env, method)'s best config (mean AUC of the test curve)
 on the ``--report-seeds``. Every finished run is appended to ``<out>/<name>.jsonl`` (a rerun skips
 jobs already there); ``<name>.md`` and one ``<name>_<env>.png`` per task (mean test return of the
@@ -25,7 +25,7 @@ import matplotlib
 import numpy as np
 
 from sb3_pfpn.benchmark.run import append_record, load_records, machine_info
-from sb3_pfpn.dpg.standard_tasks import (
+from sb3_pfpn.experiments.dpg_paper.standard_tasks import (
     ENVS,
     GAMMA,
     TILES,

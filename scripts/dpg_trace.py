@@ -1,6 +1,6 @@
 """Where the 5.2 learners' agents go: first goal, goals reached and where the agent sits at the end of training.
 
-A diagnostic over :func:`sb3_pfpn.dpg.standard_tasks.trace_run` (the same training loop and seeds
+A diagnostic over :func:`sb3_pfpn.experiments.dpg_paper.standard_tasks.trace_run` (the same training loop and seeds
 as ``scripts/dpg_standard_tasks.py``, no tests). Prints one markdown row per seed, and writes the
 table with ``--out``.
 
@@ -18,8 +18,8 @@ import json
 from pathlib import Path
 
 from sb3_pfpn.benchmark.run import machine_info
-from sb3_pfpn.dpg.baselines import LEARNERS
-from sb3_pfpn.dpg.standard_tasks import trace_run
+from sb3_pfpn.experiments.dpg_paper.learners import LEARNERS
+from sb3_pfpn.experiments.dpg_paper.standard_tasks import trace_run
 
 
 def _vec(values: list[float]) -> str:

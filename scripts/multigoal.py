@@ -1,4 +1,4 @@
-"""Gaussian vs PFPN vs DISCRETE PPO on the reference's multi-goal toy (see sb3_pfpn.experiments.multigoal).
+"""Gaussian vs PFPN vs DISCRETE PPO on the reference's multi-goal toy (see sb3_pfpn.experiments.pfpn_claims.multigoal).
 
 Example (the published run)::
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from sb3_pfpn.experiments.multigoal import POLICIES, run_experiment
+from sb3_pfpn.experiments.pfpn_claims.multigoal import POLICIES, run_experiment
 
 
 def main() -> None:
@@ -27,7 +27,7 @@ def main() -> None:
 
     if not args.report_only:
         run_experiment(args.out, args.env, args.policies, args.seeds, args.timesteps, args.eval_episodes)
-    from sb3_pfpn.experiments.multigoal_report import write_report
+    from sb3_pfpn.experiments.pfpn_claims.multigoal_report import write_report
 
     write_report(args.out, args.env, args.timesteps, args.figures)
 

@@ -1,6 +1,6 @@
 """Pool several ``bench_throughput.py`` runs of one protocol: the paired ratios' median and a 95% interval.
 
-A thin command line over :func:`sb3_pfpn.throughput.pool_runs`: every round of every run gives one
+A thin command line over :func:`sb3_pfpn.experiments.cost.throughput.pool_runs`: every round of every run gives one
 paired ratio (PFPN's steps/s over the Gaussian's in the same round); the interval is a bootstrap
 that draws whole runs. With ``--target`` it says whether the interval clears it.
 
@@ -17,7 +17,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from sb3_pfpn.throughput import pool_runs, pooled_markdown
+from sb3_pfpn.experiments.cost.throughput import pool_runs, pooled_markdown
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

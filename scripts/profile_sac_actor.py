@@ -1,6 +1,6 @@
 """Where SAC's PFPN cost is: the actor's ``action_log_prob`` alone, Gaussian vs PFPN, side by side.
 
-A thin command line over :func:`sb3_pfpn.costs.sac_actor_call_times` (one process,
+A thin command line over :func:`sb3_pfpn.experiments.cost.scaling.sac_actor_call_times` (one process,
 ``torch.set_num_threads(1)``, minimum over ``--rounds`` rounds of 5 calls, configs alternated).
 Prints a markdown table and the load average.
 
@@ -16,7 +16,7 @@ import os
 
 import torch as th
 
-from sb3_pfpn.costs import sac_actor_call_times
+from sb3_pfpn.experiments.cost.scaling import sac_actor_call_times
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -1,10 +1,10 @@
 """Where a ``learn()`` step's time goes, SB3's Gaussian vs PFPN, interleaved in one process (PPO, SAC, TD3).
 
-A thin command line over :func:`sb3_pfpn.costs.step_breakdown` (``torch.set_num_threads(1)``).
+A thin command line over :func:`sb3_pfpn.experiments.cost.scaling.step_breakdown` (``torch.set_num_threads(1)``).
 Prints a markdown table (µs per step and part) and the load average.
 
 With ``--width-floor`` (SAC, TD3) it times ``train()`` of the Gaussian, the Gaussian with output layers
-as wide as PFPN's logits layer and PFPN instead (:func:`sb3_pfpn.costs.width_floor`): how much of
+as wide as PFPN's logits layer and PFPN instead (:func:`sb3_pfpn.experiments.cost.scaling.width_floor`): how much of
 PFPN's extra cost the layer's width alone is.
 
 Example::
@@ -22,7 +22,7 @@ import os
 
 import torch as th
 
-from sb3_pfpn.costs import BREAKDOWN_DEFAULTS, step_breakdown, width_floor
+from sb3_pfpn.experiments.cost.scaling import BREAKDOWN_DEFAULTS, step_breakdown, width_floor
 
 #: The parts printed per algorithm, in order.
 PARTS = {
@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> None:
 
 
 def print_width_floor(args: argparse.Namespace, load: float, start: str) -> None:
-    """Run :func:`sb3_pfpn.costs.width_floor` and print its table."""
+    """Run :func:`sb3_pfpn.experiments.cost.scaling.width_floor` and print its table."""
     train_steps = args.train_steps if args.train_steps is not None else BREAKDOWN_DEFAULTS[args.algo][0]
     us = width_floor(args.algo, args.env, args.particles, train_steps, args.rounds, args.gradient_steps, args.seed)
     name = f"pfpn{args.particles}"

@@ -9,7 +9,7 @@ import pytest
 
 from sb3_pfpn.benchmark import Job
 from sb3_pfpn.benchmark.run import run_job
-from sb3_pfpn.experiments.ablation_report import diagnostics_table, plot_diagnostics, returns_table
+from sb3_pfpn.experiments.pfpn_claims.ablation_report import diagnostics_table, plot_diagnostics, returns_table
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""The cost-scaling experiment (sb3_pfpn.costs): its env is a valid gymnasium env and a run reports
+"""The cost-scaling experiment (sb3_pfpn.experiments.cost.scaling): its env is a valid gymnasium env and a run reports
 what the table needs."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import pytest
 import torch as th
 from gymnasium.utils.env_checker import check_env
 
-from sb3_pfpn.costs import (
+from sb3_pfpn.experiments.cost.scaling import (
     CostConfig,
     SyntheticEnv,
     run_config,
@@ -152,7 +152,7 @@ def test_width_floor_times_three_real_models(algo: str) -> None:
 
 @pytest.mark.parametrize("algo", ["sac", "td3"])
 def test_widened_gaussian_actor_is_as_wide_as_the_logits_layer_and_still_acts(algo: str) -> None:
-    from sb3_pfpn.throughput import build_model, make_configs
+    from sb3_pfpn.experiments.cost.throughput import build_model, make_configs
 
     model, _ = build_model(algo, "Pendulum-v1", make_configs([3])[0], seed=0, overrides={"learning_starts": 10})
     widen_gaussian_actor(model, 6)

@@ -1,4 +1,4 @@
-"""Re-evaluating saved PFPN runs under each deterministic rule (sb3_pfpn.experiments.deterministic_rules)."""
+"""Re-evaluating saved PFPN runs under each deterministic rule (sb3_pfpn.experiments.pfpn_claims.deterministic_rules)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 
 from sb3_pfpn.benchmark import Job
 from sb3_pfpn.benchmark.run import run_job
-from sb3_pfpn.experiments.deterministic_rules import evaluate_run, evaluate_saved_runs, rules_table
+from sb3_pfpn.experiments.pfpn_claims.deterministic_rules import evaluate_run, evaluate_saved_runs, rules_table
 
 
 def test_saved_run_is_evaluated_under_every_rule_and_resumes(tmp_path: Path) -> None:

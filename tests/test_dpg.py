@@ -15,9 +15,9 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 import sb3_pfpn  # noqa: F401  (registers the envs)
 from sb3_pfpn import DPG, RBFFeatures, TileCoding
-from sb3_pfpn.dpg.bandit_experiment import make_copdac_b
 from sb3_pfpn.dpg.policies import MlpPolicy
 from sb3_pfpn.envs.bandit import ContinuousBanditEnv
+from sb3_pfpn.experiments.dpg_paper.bandit import make_copdac_b
 
 
 class TinyEnv(gym.Env):

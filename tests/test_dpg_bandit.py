@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from sb3_pfpn.dpg.bandit_experiment import make_copdac_b, run_copdac_b, run_sac_b
+from sb3_pfpn.experiments.dpg_paper.bandit import make_copdac_b, run_copdac_b, run_sac_b
 
 
 def test_copdac_b_batch_is_the_latest_2m_transitions() -> None:

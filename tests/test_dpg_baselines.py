@@ -13,9 +13,10 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 import sb3_pfpn  # noqa: F401  (registers the envs)
 from sb3_pfpn import DPG, TileCoding
-from sb3_pfpn.dpg.bandit_experiment import sac_b_gradient
-from sb3_pfpn.dpg.baselines import COPDACQ, SAC, OffPAC, TileIndices, noise_rng, run_learner
-from sb3_pfpn.dpg.standard_tasks import make_learner
+from sb3_pfpn.experiments.dpg_paper.bandit import sac_b_gradient
+from sb3_pfpn.experiments.dpg_paper.learners import COPDACQ, OffPAC, TileIndices, noise_rng, run_learner
+from sb3_pfpn.experiments.dpg_paper.learners import StochasticActorCritic as SAC
+from sb3_pfpn.experiments.dpg_paper.standard_tasks import make_learner
 
 SPACE_1D = spaces.Box(0.0, 1.0, (1,), dtype=np.float32)
 

@@ -109,8 +109,9 @@ def test_normalized_critic_step_matches_hand_numbers() -> None:
 
 
 def test_defaults_check_records_the_issue_case() -> None:
-    """``python -m sb3_pfpn.dpg.defaults_check``'s run: the issue's 300-step Pendulum case no longer diverges."""
-    from sb3_pfpn.dpg.defaults_check import run_default, summarize
+    """The defaults check's run (``python -m sb3_pfpn.experiments.dpg_paper.defaults_check``): the issue's 300-step
+    Pendulum case no longer diverges."""
+    from sb3_pfpn.experiments.dpg_paper.defaults_check import run_default, summarize
 
     record = run_default("Pendulum-v1", 0, 300, eval_episodes=1)
     assert not record["diverged"] and record["n_updates"] == 300 and record["final_return"] < 0
@@ -120,7 +121,7 @@ def test_defaults_check_records_the_issue_case() -> None:
 
 def test_defaults_check_runs_documented_settings_and_counts_goals() -> None:
     """The check also runs a documented setting (LinearPolicy, noise_std) and records goal-reaching episodes."""
-    from sb3_pfpn.dpg.defaults_check import run_default, summarize
+    from sb3_pfpn.experiments.dpg_paper.defaults_check import run_default, summarize
 
     kwargs = dict(gamma=0.999, noise_std=0.5, policy_kwargs=dict(bounded_actor=True, features_extractor_class="TileCoding"))
     record = run_default("sb3_pfpn/PuddleWorld-v0", 0, 200, eval_episodes=1, policy="LinearPolicy", **kwargs)
@@ -132,7 +133,7 @@ def test_defaults_check_runs_documented_settings_and_counts_goals() -> None:
 
 def test_defaults_check_cuts_training_and_test_episodes_where_asked() -> None:
     """``--max-episode-steps`` (the 5.2 protocol's 5000) reaches training and the test episodes, and the table says so."""
-    from sb3_pfpn.dpg.defaults_check import run_default, summarize
+    from sb3_pfpn.experiments.dpg_paper.defaults_check import run_default, summarize
 
     kwargs = dict(policy_kwargs=dict(bounded_actor=True, features_extractor_class="TileCoding"))
     record = run_default("sb3_pfpn/PuddleWorld-v0", 0, 30, 1, "LinearPolicy", max_episode_steps=7, **kwargs)
@@ -162,7 +163,7 @@ def test_zero_init_refuses_hidden_layers() -> None:
 
 def test_defaults_check_labels_and_refuses_bad_kwargs(capsys: pytest.CaptureFixture[str]) -> None:
     """A LinearPolicy run without overrides is not labelled "defaults"; --kwargs that is not a JSON object is refused."""
-    from sb3_pfpn.dpg.defaults_check import main, summarize
+    from sb3_pfpn.experiments.dpg_paper.defaults_check import main, summarize
 
     record = {"algo": "dpg", "env": "Pendulum-v1", "steps": 10, "seed": 0, "policy": "LinearPolicy", "overrides": {},
               "diverged": False, "final_return": -1.0}  # fmt: skip

@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 
 from sb3_pfpn.benchmark.run import load_records
-from sb3_pfpn.dpg.standard_tasks import best_config, summary_rows
+from sb3_pfpn.experiments.dpg_paper.standard_tasks import best_config, summary_rows
 
 SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
 sys.path.insert(0, str(SCRIPTS))
@@ -61,7 +61,7 @@ def test_both_phases_write_records_and_a_rerun_runs_nothing(tmp_path: Path, caps
 
 
 def test_trace_follows_the_same_training_as_run_job_and_reports_where_the_agent_sits() -> None:
-    from sb3_pfpn.dpg.standard_tasks import run_job, trace_run
+    from sb3_pfpn.experiments.dpg_paper.standard_tasks import run_job, trace_run
 
     config = {"alpha_theta": 0.01, "alpha_w": 1.0, "alpha_v": 1.0, "sigma_beta": 0.5}
     # seed 6 reaches the goal early; 3000 steps hold no 5000-step cut, so every training episode ends at the goal

@@ -14,7 +14,7 @@ from stable_baselines3 import PPO
 
 import sb3_pfpn  # noqa: F401  (registers the envs and the policy aliases)
 from sb3_pfpn.envs.multigoal import MultiGoalEnv
-from sb3_pfpn.experiments.multigoal import (
+from sb3_pfpn.experiments.pfpn_claims.multigoal import (
     NET_KWARGS,
     POLICIES,
     PPO_KWARGS,
@@ -23,7 +23,7 @@ from sb3_pfpn.experiments.multigoal import (
     run_experiment,
     start_marginals,
 )
-from sb3_pfpn.experiments.multigoal_report import start_modes, write_report
+from sb3_pfpn.experiments.pfpn_claims.multigoal_report import start_modes, write_report
 
 ENV_2D, ENV_1D = "sb3_pfpn/MultiGoal-v0", "sb3_pfpn/MultiGoal1D-v0"
 

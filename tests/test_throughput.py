@@ -1,4 +1,4 @@
-"""``sb3_pfpn.throughput`` (``scripts/bench_throughput.py``): settings checks, the summary's ratios on
+"""``sb3_pfpn.experiments.cost.throughput`` (``scripts/bench_throughput.py``): settings checks, the summary's ratios on
 hand numbers, and tiny real benchmarks (SAC on Pendulum-v1, both protocols) through the script.
 The pooling of several runs (``scripts/pool_throughput.py``) is checked on hand-made documents
 of the same layout and on a real tiny benchmark's file."""
@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 import torch as th
 
-from sb3_pfpn.throughput import BenchSettings, make_configs, markdown, pool_runs, pooled_markdown, summarize
+from sb3_pfpn.experiments.cost.throughput import BenchSettings, make_configs, markdown, pool_runs, pooled_markdown, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -16,7 +16,7 @@
 #   noise that scripts/dpg_standard_tasks.py selected per task (docs/algorithms/dpg.md, "Settings
 #   that learn" and the 100k runs of section 5.2). Each entry says where its values come from.
 # - sb3_pfpn/ContinuousBandit-v0 (m = 10), ContinuousBandit25-v0, ContinuousBandit50-v0: the
-#   paper's section 5.1 COPDAC-B as in sb3_pfpn/dpg/bandit_experiment.py (make_copdac_b): linear
+#   paper's section 5.1 COPDAC-B as in sb3_pfpn/experiments/dpg_paper/bandit.py (make_copdac_b): linear
 #   actor without bias (mu = theta), least-squares critic refitted on each batch of 2m steps
 #   (`critic: 'lstsq'`, `incremental: false`), natural actor step, the 2m steps of a batch as 2m
 #   parallel bandits (`n_envs: 2m`, `train_freq: 1`), 20k steps. alpha_theta and sigma_beta are
@@ -27,7 +27,7 @@
 #   seed (pass `--env-kwargs problem_seed:1` to change it). `LinearPolicy` starts at theta_0 = 0
 #   (its `zero_init` default since sb3-pfpn 0.2), as the script does.
 # - The MlpPolicy entries for Bullet tasks that were here (never run) are removed; the default
-#   `DPG("MlpPolicy", env)` is checked by `python -m sb3_pfpn.dpg.defaults_check`
+#   `DPG("MlpPolicy", env)` is checked by `python -m sb3_pfpn.experiments.dpg_paper.defaults_check`
 #   (benchmarks/results/dpg_defaults.md): it does not diverge, it does not learn these tasks either.
 
 # --- the paper's section 5.2: linear actor on tile coding -----------------------------------
@@ -36,7 +36,7 @@
 # deviation). Step sizes selected by scripts/dpg_standard_tasks.py
 # (benchmarks/results/dpg_pendulum200.md, 2026-12-15: 100k steps, gymnasium's 200-step episodes,
 # selected on 2 seeds, reported on 10: -151 against zero torque's -1072); checked with the DPG
-# class by `python -m sb3_pfpn.dpg.defaults_check` (benchmarks/results/dpg_defaults.md).
+# class by `python -m sb3_pfpn.experiments.dpg_paper.defaults_check` (benchmarks/results/dpg_defaults.md).
 Pendulum-v1: &tile-coded
   n_timesteps: !!float 1e5
   policy: 'LinearPolicy'
@@ -58,7 +58,7 @@ Pendulum-v1: &tile-coded
 # selected on 2 seeds: goal on 10 of 10 report seeds), including the 5.2 protocol's 5000-step
 # training episodes (`env_kwargs: max_episode_steps`; with gymnasium's 999-step cut the DPG class
 # reached the goal on 1 of 5 seeds). Checked with the DPG class by `python -m
-# sb3_pfpn.dpg.defaults_check --max-episode-steps 5000` (benchmarks/results/dpg_defaults.md): goal
+# sb3_pfpn.experiments.dpg_paper.defaults_check --max-episode-steps 5000` (benchmarks/results/dpg_defaults.md): goal
 # on 5 of 5 seeds. The zoo's evaluation env keeps gymnasium's 999 steps unless
 # `--eval-env-kwargs max_episode_steps:5000` is given.
 MountainCarContinuous-v0:
@@ -76,7 +76,7 @@ MountainCarContinuous-v0:
 # every config of a 100k-step sweep). Step sizes selected by scripts/dpg_standard_tasks.py
 # (`copdac_q_bounded`, benchmarks/results/dpg_5_2_puddle.md, 2026-12-15: 100k steps, selected on
 # 2 seeds, reported on 30: the goal in 20 of 30), behaviour noise std 1.0 included; checked with the
-# DPG class itself at these settings by `python -m sb3_pfpn.dpg.defaults_check`
+# DPG class itself at these settings by `python -m sb3_pfpn.experiments.dpg_paper.defaults_check`
 # (benchmarks/results/dpg_defaults.md, "settings" column): the goal on 11 of 20 seeds at 50k steps
 # (2 of 5 with std 0.5). Runs that fail never find the goal, or sit in a corner after one or two.
 sb3_pfpn/PuddleWorld-v0:

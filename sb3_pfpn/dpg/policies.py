@@ -268,7 +268,7 @@ class LinearPolicy(DPGPolicy):
 
     ``bounded_actor=True`` (default False, the paper's) squashes the actor's output into the
     action Box with :class:`BoxSquash`; the Jacobian keeps its closed form. The weights start at 0
-    (``zero_init`` defaults to True here, the twin of ``sb3_pfpn.dpg.baselines``' learners): with
+    (``zero_init`` defaults to True here, the twin of ``sb3_pfpn.experiments.dpg_paper.learners``' learners): with
     PyTorch's default initialisation the bounded puddle-world actor's random initial drift decided
     the outcome (0 of 5 seeds reached the goal at 50k steps; from 0, seed 1 reached it by 10k).
 

@@ -1,6 +1,14 @@
-"""Experiments behind the published results: importable, tested, each driven by a thin script.
+"""The lab: every paper reproduction and study behind the published results, above the library.
 
-- :mod:`sb3_pfpn.experiments.multigoal`: Gaussian vs PFPN vs DISCRETE PPO on the reference's
-  multi-goal toy (``sb3_pfpn/MultiGoal-v0``), action densities at the start state and the goals
-  the rollouts reach (``scripts/multigoal.py``).
+One subpackage per study, each with one entry point (``python -m sb3_pfpn.experiments.<study>``):
+
+- :mod:`sb3_pfpn.experiments.pfpn_claims`: the PFPN paper's claims -- the multi-goal toy, the
+  ablations, the deterministic rules, the paper-budget runs (``benchmarks/grids/paper_budget.yml``);
+- :mod:`sb3_pfpn.experiments.dpg_paper`: the DPG paper -- the continuous bandit, the standard
+  tasks with their linear SAC/OffPAC learners, the defaults check;
+- :mod:`sb3_pfpn.experiments.cost`: what a particle policy costs -- throughput, scaling, DPG
+  update speed.
+
+Nothing in the library (``sb3_pfpn.common``, the algorithm rooms, ``sb3_pfpn.dpg``, ``envs``,
+``export``, ``zoo``, ``benchmark``) imports from here (the import-layer contract in setup.cfg).
 """

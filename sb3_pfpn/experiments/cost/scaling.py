@@ -338,7 +338,7 @@ def step_breakdown(
 ) -> dict[str, dict[str, float]]:
     """Where a ``learn()`` step's time goes, Gaussian vs PFPN, interleaved in one process.
 
-    Both models get the throughput benchmark's settings for ``algo`` (:mod:`sb3_pfpn.throughput`)
+    Both models get the throughput benchmark's settings for ``algo`` (:mod:`sb3_pfpn.experiments.cost.throughput`)
     and learn ``train_steps`` untimed steps; then ``blocks`` blocks of ``learn(block_steps)``
     alternate between them (order reversed every block) with timers around the env's ``step``,
     ``train()`` and the algorithm's parts:
@@ -367,7 +367,7 @@ def step_breakdown(
     :param overrides: algorithm arguments that replace the benchmark's (e.g. a short PPO ``n_steps``)
     :return: ``{"gaussian" | "pfpn<n>": {part: µs per step}}``, ``total`` included
     """
-    from sb3_pfpn.throughput import SAC_KWARGS, build_model, make_configs
+    from sb3_pfpn.experiments.cost.throughput import SAC_KWARGS, build_model, make_configs
 
     if algo not in _BREAKDOWN_PARTS:
         raise ValueError(f"algo must be one of {sorted(_BREAKDOWN_PARTS)}, got {algo!r}")
@@ -490,7 +490,7 @@ def width_floor(
 
     A PFPN actor ends in one layer of ``m * n`` logits where SB3's Gaussian actor ends in layers of
     ``2 m`` (SAC) or ``m`` (TD3) outputs. Three models with the throughput benchmark's settings
-    (:mod:`sb3_pfpn.throughput`) learn ``train_steps`` steps: the Gaussian, the same Gaussian with output
+    (:mod:`sb3_pfpn.experiments.cost.throughput`) learn ``train_steps`` steps: the Gaussian, the same Gaussian with output
     layers ``m * n`` wide (:func:`widen_gaussian_actor`), and PFPN. Then ``rounds`` rounds each time
     ``model.train(gradient_steps)`` for every model, alternated (the order reversed every round),
     from their replay buffers. ``widened - gaussian`` is what the layer's width costs any policy with
@@ -507,7 +507,7 @@ def width_floor(
     :return: median µs per gradient step of ``gaussian``, ``widened`` and ``pfpn<n>``, and the
         differences ``width`` (widened - gaussian) and ``mixture`` (pfpn - widened)
     """
-    from sb3_pfpn.throughput import SAC_KWARGS, build_model, make_configs
+    from sb3_pfpn.experiments.cost.throughput import SAC_KWARGS, build_model, make_configs
 
     if algo not in ("sac", "td3"):
         raise ValueError(f"algo must be 'sac' or 'td3' (off-policy actors with a logits layer), got {algo!r}")

@@ -5,7 +5,7 @@
   the same features, computed on the ``n_tilings`` active tiles only (a test checks it equals the
   package's update transition by transition). The sweep uses it because the SB3 loop around
   ``DPG`` costs ~1 ms per step, 20x the update itself.
-- :class:`SAC` — the on-policy stochastic actor-critic of Degris, Pilarski & Sutton 2012
+- :class:`StochasticActorCritic` (the paper's SAC) — the on-policy stochastic actor-critic of Degris, Pilarski & Sutton 2012
   ("Model-free reinforcement learning with continuous action in practice"), lambda = 0: Gaussian
   ``N(theta_mu^T phi(s), sigma(s)^2)`` per action dimension with ``sigma(s) = exp(theta_sigma^T phi(s))``,
   TD(0) critic ``V(s) = v^T phi(s)``; ``delta = r + gamma V(s') - V(s)``, ``v += alpha_v delta phi``,
@@ -38,10 +38,10 @@ __all__ = [
     "COPDACQ",
     "LEARNERS",
     "NOISE_STREAM",
-    "SAC",
     "BoundedCOPDACQ",
     "LinearLearner",
     "OffPAC",
+    "StochasticActorCritic",
     "TileIndices",
     "evaluate_mean_policy",
     "noise_rng",
@@ -265,7 +265,7 @@ class _GaussianActorCritic(LinearLearner):
         return [*super().params(), self.theta, self.b, self.theta_sigma, np.asarray(self.b_sigma)]
 
 
-class SAC(_GaussianActorCritic):
+class StochasticActorCritic(_GaussianActorCritic):
     """On-policy stochastic actor-critic (Degris et al. 2012a), lambda = 0 (see the module docstring)."""
 
     name = "sac"
@@ -283,9 +283,9 @@ class SAC(_GaussianActorCritic):
 class OffPAC(_GaussianActorCritic):
     """Off-policy actor-critic (Degris et al. 2012b), lambda = 0, alpha_u = 0, behaviour ``N(mu(s), sigma_beta^2)``.
 
-    :param args: as :class:`SAC`
+    :param args: as :class:`StochasticActorCritic`
     :param sigma_beta: behaviour std as a fraction of the half-range
-    :param kwargs: as :class:`SAC`
+    :param kwargs: as :class:`StochasticActorCritic`
     """
 
     name = "offpac"
@@ -328,7 +328,7 @@ class BoundedCOPDACQ(COPDACQ):
 LEARNERS: dict[str, type[LinearLearner]] = {
     "copdac_q": COPDACQ,
     "copdac_q_bounded": BoundedCOPDACQ,
-    "sac": SAC,
+    "sac": StochasticActorCritic,
     "offpac": OffPAC,
 }
 
@@ -404,3 +404,17 @@ def run_learner(
         "episodes": episodes,
         "final_terminated": float(np.mean(goal)) if goal else 0.0,
     }
+
+
+def __getattr__(name: str) -> Any:
+    # ``SAC``, the name this learner had at ``sb3_pfpn.dpg.baselines`` until 0.2 (it shadowed SB3's SAC)
+    if name == "SAC":
+        import warnings
+
+        warnings.warn(
+            "sb3_pfpn.dpg.baselines.SAC is now sb3_pfpn.experiments.dpg_paper.learners.StochasticActorCritic",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return StochasticActorCritic
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -20,7 +20,7 @@ Two protocols:
 After the timed steps ``predict()`` of one observation is timed ``predict_calls`` times
 (deterministic and stochastic).
 
-One run's ratio moves by several points with the phase of a shared machine. :func:`~sb3_pfpn.throughput.pool_runs`
+One run's ratio moves by several points with the phase of a shared machine. :func:`pool_runs`
 pools the paired per-round ratios of several runs of the same protocol (``scripts/pool_throughput.py``)
 and gives their median with a bootstrap interval that resamples whole runs, so a verdict against
 a target rests on every run taken, not on the one that happened to land in a quiet phase.

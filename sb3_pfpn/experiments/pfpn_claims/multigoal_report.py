@@ -117,7 +117,7 @@ def _markdown(records: list[dict[str, Any]], summary: dict[str, Any], goals: tup
         f"Command: `{machine['command']}`; {len(records)} runs, {machine['cpu_count']}-core CPU "
         f"({machine['cpu_model']}), started {min(r['machine']['date'] for r in records)}, 1-minute load "
         f"average {min(loads):.1f}-{max(loads):.1f} (timings are under that load). PPO settings: the "
-        "reference's (`sb3_pfpn.experiments.multigoal.PPO_KWARGS`).",
+        "reference's (`sb3_pfpn.experiments.pfpn_claims.multigoal.PPO_KWARGS`).",
         "",
         f"Final training return = mean episode return of the last {LAST_ROLLOUTS} rollouts (stochastic "
         f"policy); eval = {n_eval} stochastic episodes from the start state after training; distinct goals = "

@@ -7,7 +7,7 @@ to a file as they finish, so an interrupted check keeps what it ran.
 
 Command line::
 
-    python -m sb3_pfpn.dpg.defaults_check --envs Pendulum-v1 MountainCarContinuous-v0 \\
+    python -m sb3_pfpn.experiments.dpg_paper.defaults_check --envs Pendulum-v1 MountainCarContinuous-v0 \\
         --seeds 0 1 2 3 4 --steps 20000 --out benchmarks/results/dpg_defaults.jsonl
 """
 
@@ -225,7 +225,7 @@ def main(argv: list[str] | None = None) -> None:
         records = load_records(Path(args.out))
         dates = sorted(r["machine"]["date"][:10] for r in records if "machine" in r)
         header = [
-            f"- command: `python -m sb3_pfpn.dpg.defaults_check` (records: `{Path(args.out).name}`, dates "
+            f"- command: `python -m sb3_pfpn.experiments.dpg_paper.defaults_check` (records: `{Path(args.out).name}`, dates "
             f"{dates[0] if dates else '?'} to {dates[-1] if dates else '?'}); machine: "
             f"{records[0]['machine']['cpu_model'] if records and 'machine' in records[0] else '?'}, 2 shared cores",
             "",

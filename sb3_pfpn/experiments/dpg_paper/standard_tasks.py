@@ -1,6 +1,6 @@
 """The DPG paper's section 5.2 protocol: COPDAC-Q vs SAC vs OffPAC on tile-coded linear features.
 
-Each job trains one :mod:`sb3_pfpn.dpg.baselines` learner (the package's COPDAC-Q twin, SAC,
+Each job trains one :mod:`sb3_pfpn.experiments.dpg_paper.learners` learner (the package's COPDAC-Q twin, SAC,
 OffPAC) on one task with periodic tests of the mean policy; episodes are cut at 5000 steps,
 gamma is 0.99 (0.999 for the puddle world), the stochastic policies' std starts at half the
 legal range. Step sizes: each method's grid is run on the selection seeds, the best config (mean
@@ -18,7 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 import sb3_pfpn.envs  # noqa: F401  (registers the puddle world)
-from sb3_pfpn.dpg.baselines import LEARNERS, LinearLearner, TileIndices, run_learner
+from sb3_pfpn.experiments.dpg_paper.learners import LEARNERS, LinearLearner, TileIndices, run_learner
 
 __all__ = [
     "ENVS",
@@ -82,7 +82,7 @@ def auc(curve: list[list[float]]) -> float:
 def make_learner(method: str, env: gym.Env, config: dict[str, Any], seed: int) -> LinearLearner:
     """A fresh learner of ``method`` on the task's tile coding, discount and action box.
 
-    :param method: a key of ``sb3_pfpn.dpg.baselines.LEARNERS``
+    :param method: a key of ``sb3_pfpn.experiments.dpg_paper.learners.LEARNERS``
     :param env: the task (its spec id gives the discount)
     :param config: the learner's step sizes (and ``sigma_beta``, ``actor_bias``, ...)
     :param seed: seed of the learner's noise
@@ -150,7 +150,7 @@ def trace_run(
 ) -> dict[str, Any]:
     """Where one training run's agent goes: a diagnostic of the same training loop as :func:`run_job`, no tests.
 
-    :param method: a key of ``sb3_pfpn.dpg.baselines.LEARNERS``
+    :param method: a key of ``sb3_pfpn.experiments.dpg_paper.learners.LEARNERS``
     :param env_id: gymnasium id
     :param config: the learner's step sizes (and ``sigma_beta``, ``actor_bias``, ...)
     :param seed: run seed (noise and env), as in :func:`run_job`
