@@ -4,8 +4,9 @@ The cost tier (docs/guide/benchmark.md, 'The tiers'). A thin command line over
 :func:`~sb3_pfpn.experiments.cost.throughput.bench_env` (the protocols are described there).
 ``--algo`` picks PPO, SAC or TD3; round ``r`` runs every config (Gaussian, PFPN n=10, 35, 100,
 ...) once with seed ``--seed + r``; ``--block-steps K`` interleaves the configs of a round in
-``learn(K)`` blocks so every config sees the same phases of a shared machine. Results: ``<out>/throughput_<algo>_<env>.json`` (every raw timing, machine,
-versions, command) and ``<out>/throughput_<algo>_<env>.md`` (table).
+``learn(K)`` blocks so every config sees the same phases of a shared machine. Results:
+``<out>/throughput_<algo>_<env>.json`` (every raw timing, machine, versions, command) and
+``<out>/throughput_<algo>_<env>.md`` (table).
 
 Examples::
 
