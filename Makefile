@@ -59,6 +59,8 @@ docs-strict: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check sb3_pfpn tests scripts
 	$(VENV)/bin/ruff format --check sb3_pfpn tests scripts
+	# the import-layer contract of setup.cfg: the library never imports the lab
+	$(VENV)/bin/lint-imports setup.cfg
 
 docs: $(STAMP)
 	SB3_PFPN_DOCS_OFFLINE=$(DOCS_OFFLINE) $(VENV)/bin/sphinx-build -W -b html docs docs/_build/html

@@ -67,7 +67,9 @@ nitpick_ignore_regex = [
     # Private bases that show-inheritance names.
     (r"py:class", r".*\._\w+"),
     # A TypeVar in a return annotation and an undocumented base class of the DPG baselines.
-    (r"py:class", r"sb3_pfpn\.common\.distributions\.SelfPFPNDistribution|sb3_pfpn\.dpg\.baselines\.LinearLearner"),
+    (r"py:class", r"sb3_pfpn\.common\.distributions\.SelfPFPNDistribution"),
+    # pathlib.Path as a property's return type, which autodoc leaves unqualified
+    (r"py:class", r"Path"),
 ]
 if OFFLINE:
     nitpick_ignore_regex.append((r"py:.*", _EXTERNAL + r"(\..+)?"))

@@ -181,10 +181,11 @@ import json, sys
 import ray
 from sb3_pfpn.benchmark import Job
 from sb3_pfpn.benchmark.engines import run_grid
+from sb3_pfpn.benchmark.run import run_job
 
 good = Job("a2c", "gaussian", "Pendulum-v1", 0, 200, eval_freq=100, eval_episodes=1)
 bad = Job("a2c", "gaussian", "NoSuchEnv-v0", 0, 200, eval_freq=100, eval_episodes=1)  # fails on the worker
-failed = run_grid([good, bad, good], sys.argv[1], engine="ray", address=sys.argv[2], retries=1, progress=False)
+failed = run_grid([good, bad, good], sys.argv[1], engine="ray", address=sys.argv[2], retries=1, progress=False, runner=run_job)
 print(json.dumps({"failed": failed, "bad": bad.key, "good": good.key, "connected": ray.is_initialized()}))
 """
 

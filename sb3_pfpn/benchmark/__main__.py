@@ -5,12 +5,12 @@ Examples::
     # the quick tier (docs/guide/benchmark.md, 'The tiers'), two jobs at a time, then the table and the curves
     python -m sb3_pfpn.benchmark run --algos ppo --policies gaussian discrete pfpn \\
         --envs HalfCheetahBulletEnv-v0 ReacherBulletEnv-v0 --seeds 0 1 2 --timesteps 300000 \\
-        --results benchmarks/results/quick_tier.jsonl --workers 2
+        --results benchmarks/results/quick_tier/quick_tier.jsonl --workers 2
     # the same grid as one command line per job, for a cluster scheduler
     python -m sb3_pfpn.benchmark jobs --algos ppo --policies gaussian pfpn --envs AntBulletEnv-v0 \\
         --seeds 0 1 2 3 4 --timesteps 1000000 --results shared/full.jsonl
     # only the aggregation
-    python -m sb3_pfpn.benchmark report --results benchmarks/results/quick_tier.jsonl
+    python -m sb3_pfpn.benchmark report --results benchmarks/results/quick_tier/quick_tier.jsonl
     # the full tier from its grid file, on the Ray cluster this machine belongs to (ray start)
     python -m sb3_pfpn.benchmark run --grid benchmarks/grids/full.yml --engine ray --address auto
 """

@@ -41,7 +41,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_pfpn.benchmark.grid import Job
-from sb3_pfpn.benchmark.run import append_record, load_records, run_job
+from sb3_pfpn.benchmark.records import append_record, load_records
 
 __all__ = [
     "DRIVER_PID_ENV",
@@ -96,6 +96,7 @@ def attempt_job(
     command: str,
     checkpoint_dir: str | None = None,
     checkpoint_freq: int = 100_000,
+    runner: Callable[..., dict[str, Any]] | None = None,
 ) -> Outcome:
     """Run one job and return its outcome instead of raising (the body of a Ray task).
 
@@ -107,13 +108,17 @@ def attempt_job(
     :param command: the command line that runs this job alone, stored as the record's ``machine.command``
     :param checkpoint_dir: passed to :func:`~sb3_pfpn.benchmark.run.run_job` (resumable runs)
     :param checkpoint_freq: passed to :func:`~sb3_pfpn.benchmark.run.run_job`
+    :param runner: what trains the job: :func:`~sb3_pfpn.benchmark.run.run_job` (the engines sit
+        below the runner and are handed it, so the two modules do not import each other)
     :return: ``{"ok": True, "record": ...}`` or ``{"ok": False, "error": ..., "traceback": ...}``,
         with ``host`` and ``wall_s``
     """
     start = time.perf_counter()
     host = socket.gethostname()
+    if runner is None:
+        raise ValueError("attempt_job needs runner= (sb3_pfpn.benchmark.run.run_job; run_jobs passes it)")
     try:
-        record = run_job(
+        record = runner(
             job,
             save_dir=save_dir,
             tensorboard_log=tensorboard_log,
@@ -269,7 +274,7 @@ def read_record(path: Path, key: str) -> dict[str, Any] | None:
 def watch_driver(interval: float = 0.5) -> None:
     """In a local job process: exit as soon as the driver that started it is gone.
 
-    Does nothing unless :data:`DRIVER_PID_ENV` names the driver. A daemon thread compares the
+    Does nothing unless the environment variable ``SB3_PFPN_DRIVER_PID`` names the driver. A daemon thread compares the
     parent pid with it every ``interval`` seconds; once the driver has died (SIGKILL included) the
     process exits at once, so a restarted driver never finds the old job still running (a
     resumable job continues from its last checkpoint).
@@ -330,7 +335,7 @@ def _run_local(
     The job process writes its record to :func:`record_path`; this driver appends it to the
     results (it alone writes there) and removes the file. When the driver stops (Ctrl-C,
     SIGTERM) the job processes in flight are terminated; when it is killed outright they see it
-    gone and exit (:data:`DRIVER_PID_ENV`), and a job's lock on its key keeps a restarted driver's
+    gone and exit (``SB3_PFPN_DRIVER_PID``), and a job's lock on its key keeps a restarted driver's
     process for it waiting until the old one has exited.
     """
     import subprocess
@@ -388,8 +393,11 @@ def _run_ray(
     address: str | None,
     runtime_env: dict[str, Any] | None,
     options: dict[str, str | None],
+    runner: Callable[..., dict[str, Any]] | None,
 ) -> None:
     """Each job as a Ray task that returns its outcome; the driver appends the records."""
+    if runner is None:
+        raise ValueError("the Ray engine needs runner= (sb3_pfpn.benchmark.run.run_job; run_jobs passes it)")
     ray = import_ray()
     started = not ray.is_initialized()
     if started:
@@ -426,6 +434,7 @@ def _run_ray(
             command,
             checkpoint_dir,
             int(freq) if freq is not None else 100_000,
+            runner,
         )
 
     def wait(refs: list[Hashable]) -> list[tuple[Hashable, Outcome]]:
@@ -484,6 +493,7 @@ def run_grid(
     progress: bool | None = None,
     checkpoint_dir: str | None = None,
     checkpoint_freq: int = 100_000,
+    runner: Callable[..., dict[str, Any]] | None = None,
     latency: dict[str, float] | None = None,
 ) -> list[str]:
     """Run the jobs not yet in ``results`` on an engine.
@@ -507,6 +517,9 @@ def run_grid(
     :param checkpoint_dir: passed to every job: a resumable checkpoint per job under this folder
         (on the machine that runs it), so a job started again continues where it stopped
     :param checkpoint_freq: env steps between a job's checkpoints
+    :param runner: Ray only: what a task trains a job with, :func:`~sb3_pfpn.benchmark.run.run_job`
+        (:func:`~sb3_pfpn.benchmark.run.run_jobs` passes it; the local engine runs ``python -m
+        sb3_pfpn.benchmark job`` processes instead)
     :param latency: if given, filled with key -> seconds from the job's (last) submission to its
         record on the driver (what the engine's overhead is measured from)
     :return: the keys of the jobs that failed every attempt
@@ -541,7 +554,7 @@ def run_grid(
             device = "cuda" if gpus_per_job > 0 else "cpu"
             _run_local(todo, driver, workers or 2, int(cpus_per_job), device, options, log_dir)
         else:
-            _run_ray(todo, driver, workers, cpus_per_job, gpus_per_job, address, runtime_env, options)
+            _run_ray(todo, driver, workers, cpus_per_job, gpus_per_job, address, runtime_env, options, runner)
     finally:
         bar.close()
         if latency is not None:

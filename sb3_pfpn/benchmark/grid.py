@@ -64,7 +64,7 @@ ALGO_SETTINGS: dict[str, dict[str, Any]] = {
     },
 }
 
-#: protocol -> algorithm -> what replaces :data:`ALGO_SETTINGS` (``hyperparams`` entries are merged).
+#: protocol -> algorithm -> what replaces ``ALGO_SETTINGS`` (``hyperparams`` entries are merged).
 #: ``"benchmark"`` is the settings above; ``"paper"`` is the PFPN reference's Bullet protocol exactly:
 #: one env, PPO's 2048-step rollouts from it, no ``VecNormalize``.
 PROTOCOLS: dict[str, dict[str, dict[str, Any]]] = {

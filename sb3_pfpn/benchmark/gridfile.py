@@ -12,7 +12,7 @@ evaluation settings (``benchmarks/grids/quick.yml`` and ``full.yml`` are the pub
       sac: 1000000
     eval_freq: 20000
     eval_episodes: 10
-    results: benchmarks/results/full_tier.jsonl   # optional: the default --results
+    results: benchmarks/results/full_tier/full_tier.jsonl   # optional: the default --results
 
 :func:`load_grid` reads and checks a file; every problem is reported at once, naming the file,
 the field and the fix, before anything runs or is written.

@@ -1,6 +1,6 @@
 """What an engine costs: per-job overhead (Ray vs local) and a simulated large grid with killed workers.
 
-``python -m sb3_pfpn.benchmark.overhead --out benchmarks/results/cluster_overhead`` measures, on
+``python -m sb3_pfpn.benchmark.overhead --out benchmarks/results/cluster_overhead/cluster_overhead`` measures, on
 this machine:
 
 1. **overhead per job**: ``--jobs`` tiny jobs (A2C on Pendulum-v1, 200 steps) one at a time on
@@ -32,7 +32,8 @@ from typing import Any
 
 from sb3_pfpn.benchmark.engines import failures_path, run_grid
 from sb3_pfpn.benchmark.grid import Job
-from sb3_pfpn.benchmark.run import load_records, machine_info
+from sb3_pfpn.benchmark.records import load_records, machine_info
+from sb3_pfpn.benchmark.run import run_job
 
 __all__ = ["job_processes", "measure_overhead", "simulated_grid", "tiny_jobs"]
 
@@ -96,7 +97,9 @@ def measure_overhead(n_jobs: int, rounds: int, folder: Path) -> dict[str, Any]:
             results = folder / f"overhead_{engine}_{r}.jsonl"
             latency: dict[str, float] = {}
             start = time.perf_counter()
-            failed = run_grid(tiny_jobs(n_jobs), results, engine=engine, workers=1, progress=False, latency=latency)
+            failed = run_grid(
+                tiny_jobs(n_jobs), results, engine=engine, workers=1, progress=False, latency=latency, runner=run_job
+            )
             out[engine]["wall"].append(time.perf_counter() - start)
             assert not failed, failed
             for record in load_records(results):
@@ -137,7 +140,7 @@ def simulated_grid(n_jobs: int, workers: int, kills: int, folder: Path) -> dict[
     start = time.perf_counter()
     thread.start()
     try:
-        failed = run_grid(jobs, results, engine="ray", workers=workers, progress=False)
+        failed = run_grid(jobs, results, engine="ray", workers=workers, progress=False, runner=run_job)
     finally:
         stop.set()
         thread.join()
@@ -145,7 +148,7 @@ def simulated_grid(n_jobs: int, workers: int, kills: int, folder: Path) -> dict[
     keys = [r["key"] for r in load_records(results)]
     expected = {j.key for j in jobs}
     rerun_start = time.perf_counter()
-    again = run_grid(jobs, results, engine="ray", workers=workers, progress=False)
+    again = run_grid(jobs, results, engine="ray", workers=workers, progress=False, runner=run_job)
     return {
         "jobs": n_jobs,
         "workers": workers,

@@ -9,21 +9,13 @@ on a Ray cluster.
 
 from __future__ import annotations
 
-import datetime as dt
-import fcntl
 import json
-import os
-import platform
-import shlex
-import sys
 import time
-import warnings
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import stable_baselines3
 import torch as th
 from stable_baselines3 import A2C, PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
@@ -34,7 +26,9 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize, sync_envs_nor
 from torch import nn
 
 from sb3_pfpn.benchmark.checkpoint import Checkpoint, CheckpointCallback, restore_rng
+from sb3_pfpn.benchmark.engines import run_grid
 from sb3_pfpn.benchmark.grid import ENV_WRAPPED_FAMILIES, Job
+from sb3_pfpn.benchmark.records import append_record, load_records, machine_info
 from sb3_pfpn.common.checks import check_saved_model
 
 __all__ = [
@@ -189,32 +183,6 @@ def auc(curve: list[dict[str, float]], field: str = "mean_return") -> float:
     return float(np.sum((y[1:] + y[:-1]) / 2 * np.diff(x)) / (x[-1] - x[0]))
 
 
-def machine_info() -> dict[str, Any]:
-    """CPU model and count, versions, the UTC date and the command line."""
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    import sb3_pfpn
-
-    return {
-        "cpu_model": cpu,
-        "cpu_count": os.cpu_count(),
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "torch": th.__version__,
-        "stable_baselines3": stable_baselines3.__version__,
-        "gymnasium": gym.__version__,
-        "sb3_pfpn": sb3_pfpn.__version__,
-        "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
-        "command": shlex.join([sys.executable, *sys.argv]),
-    }
-
-
 def check_env_id(env_id: str) -> None:
     """Import the env's package (``sb3_pfpn``; ``pybullet_envs_gymnasium`` for Bullet ids) and check it is registered.
 
@@ -227,60 +195,6 @@ def check_env_id(env_id: str) -> None:
         import pybullet_envs_gymnasium  # noqa: F401
     if env_id not in gym.registry:
         raise ValueError(f"env id {env_id!r} is not registered (is its package installed and imported?)")
-
-
-def load_records(path: str | Path) -> list[dict[str, Any]]:
-    """Every record of a JSONL results file (none if it does not exist).
-
-    A last line without its newline that is not valid JSON is a write that was cut short (a
-    writer killed mid-line): it is not a record, and is skipped with a warning;
-    :func:`append_record` moves it to ``<results>.partial`` before it appends.
-
-    :param path: the results file
-    :raises ValueError: naming the line when another line is not valid JSON (a corrupt file is never rewritten)
-    """
-    path = Path(path)
-    if not path.exists():
-        return []
-    records = []
-    text = path.read_text(encoding="utf-8")
-    lines = text.splitlines()
-    for number, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
-        try:
-            records.append(json.loads(line))
-        except json.JSONDecodeError as error:
-            if number == len(lines) and not text.endswith("\n"):
-                warnings.warn(
-                    f"{path}:{number} is a record cut short (no newline, not valid JSON); skipped, and moved to "
-                    f"{path}.partial at the next append",
-                    stacklevel=2,
-                )
-                continue
-            raise ValueError(
-                f"{path}:{number} is not valid JSON ({error.msg}); fix or remove that line (the file is left as it is)"
-            ) from error
-    return records
-
-
-def append_record(path: str | Path, record: dict[str, Any]) -> None:
-    """Append one JSON line under an exclusive lock (safe for concurrent writers).
-
-    A last line cut short by a writer that was killed (no newline at the end of the file) is
-    first moved to ``<path>.partial``, so the new record starts a line of its own and nothing
-    written is lost.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("a+b") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            _set_aside_partial_line(f, path)
-            f.write((json.dumps(record) + "\n").encode("utf-8"))
-            f.flush()
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def _make_envs(job: Job, step: int = 0) -> tuple[VecEnv, VecEnv]:
@@ -298,23 +212,6 @@ def _make_envs(job: Job, step: int = 0) -> tuple[VecEnv, VecEnv]:
         env = VecNormalize(env, **settings["normalize"])
         eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
     return env, eval_env
-
-
-def _set_aside_partial_line(f: Any, path: Path) -> None:
-    """Move an unterminated last line of the open (locked) file ``f`` to ``<path>.partial``."""
-    size = f.seek(0, os.SEEK_END)
-    if size == 0:
-        return
-    f.seek(size - 1)
-    if f.read(1) == b"\n":
-        return
-    f.seek(0)
-    data = f.read()
-    start = data.rfind(b"\n") + 1
-    with open(f"{path}.partial", "ab") as partial:
-        partial.write(data[start:] + b"\n")
-    f.truncate(start)
-    f.seek(start)
 
 
 def build_model(job: Job, tensorboard_log: str | None = None, device: str = "cpu") -> tuple[BaseAlgorithm, VecEnv]:
@@ -508,12 +405,17 @@ def run_jobs(
     :param tensorboard_log: passed to every job
     :param log_dir: the local engine's job logs, ``<log_dir>/<key>.log`` (default: next to ``results``)
     :param engine_options: ``engine`` (``"local"`` or ``"ray"``), ``address``, ``cpus_per_job``,
-        ``gpus_per_job``, ``retries``, ``runtime_env``, ``progress``: see
-        :func:`sb3_pfpn.benchmark.engines.run_grid`
+        ``gpus_per_job``, ``retries``, ``runtime_env``, ``progress``, ``checkpoint_dir``,
+        ``checkpoint_freq``: see :func:`sb3_pfpn.benchmark.engines.run_grid`
     :return: the keys of the jobs that failed every attempt (the failures file says why)
     """
-    from sb3_pfpn.benchmark.engines import run_grid
-
     return run_grid(
-        jobs, results, workers=workers, save_dir=save_dir, tensorboard_log=tensorboard_log, log_dir=log_dir, **engine_options
+        jobs,
+        results,
+        workers=workers,
+        save_dir=save_dir,
+        tensorboard_log=tensorboard_log,
+        log_dir=log_dir,
+        runner=run_job,
+        **engine_options,
     )

@@ -551,7 +551,8 @@ class ParticleHead(nn.Module):
 
         A second gradient phase in a row that begins with no acted state counted means the
         collection in between acted through a path the policy did not recognise: with
-        ``resample=True`` that warns once (:data:`NOT_COUNTED`), since resampling could never run.
+        ``resample=True`` that warns once (:data:`~sb3_pfpn.common.particle_head.NOT_COUNTED`), since
+        resampling could never run.
         (One such phase is normal: off-policy algorithms act randomly before ``learning_starts``.)
         """
         count = self._count

@@ -1,6 +1,6 @@
 """What a pickle-free policy file may contain: an explicit class allowlist and the tensor checks.
 
-:func:`~sb3_pfpn.export.weights.load_policy` reads files that may come from anywhere, so it
+:func:`~sb3_pfpn.export.load_policy` reads files that may come from anywhere, so it
 trusts nothing it did not check:
 
 - every class the JSON names must be on an explicit list for its role (:func:`allowed_classes`):
@@ -12,7 +12,7 @@ trusts nothing it did not check:
   allocates nothing), be finite, and the particle heads' counters must be non-negative integers
   (``resample_pending`` 0 or 1);
 - the manifest stores the SHA-256 of the tensor file and of its own content: a file edited after
-  :func:`~sb3_pfpn.export.weights.save_policy` wrote it is refused (a hash is an integrity check
+  :func:`~sb3_pfpn.export.save_policy` wrote it is refused (a hash is an integrity check
   against edits and damage, not a signature: whoever can write the files can rewrite the hashes).
 """
 
@@ -77,7 +77,7 @@ ROLE_OF_ARGUMENT: dict[str, str] = {
 
 
 class TamperedFileError(ValueError):
-    """A pickle-free policy file that does not hold what :func:`~sb3_pfpn.export.weights.save_policy` wrote."""
+    """A pickle-free policy file that does not hold what :func:`~sb3_pfpn.export.save_policy` wrote."""
 
 
 def dotted(cls: type) -> str:

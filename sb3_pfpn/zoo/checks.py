@@ -25,6 +25,7 @@ from sb3_pfpn.common.discrete import DiscretizedOnPolicyMixin
 from sb3_pfpn.common.off_policy import PFPNOffPolicyMixin
 from sb3_pfpn.common.options import GAUSSIAN_ONLY_KWARGS, ParticleOptions, split_policy_kwargs
 from sb3_pfpn.common.policies import PFPNOnPolicyMixin
+from sb3_pfpn.zoo.optimize import is_pfpn_policy
 
 __all__ = [
     "PFPN_KWARGS",
@@ -77,7 +78,7 @@ _NOT_KWARGS = frozenset({"self", "args", "kwargs", "_init_setup_model"})
 def _algos() -> dict[str, type[BaseAlgorithm]]:
     from rl_zoo3.utils import ALGOS
 
-    from sb3_pfpn.zoo import add_dpg_to_zoo
+    from sb3_pfpn.zoo.tables import add_dpg_to_zoo
 
     add_dpg_to_zoo()
     return ALGOS
@@ -294,15 +295,6 @@ def resolve_policy(policy: str | type, algo_class: type[BaseAlgorithm]) -> type[
             f"{', '.join(sorted({alias.__name__ for alias in aliases.values()}))}."
         )
     return cls
-
-
-def is_pfpn_policy(policy_class: type) -> bool:
-    """Whether ``policy_class`` is a PFPN policy (on- or off-policy).
-
-    :param policy_class: a policy class
-    :return: whether it takes the PFPN knobs
-    """
-    return issubclass(policy_class, (PFPNOnPolicyMixin, PFPNOffPolicyMixin))
 
 
 def eval_policy_kwargs(policy_kwargs: str | dict[str, Any] | None) -> dict[str, Any]:

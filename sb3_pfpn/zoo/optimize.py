@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 from sb3_pfpn.common.off_policy import PFPNOffPolicyMixin
 from sb3_pfpn.common.options import GAUSSIAN_ONLY_KWARGS, ParticleOptions
-from sb3_pfpn.zoo.checks import is_pfpn_policy
+from sb3_pfpn.common.policies import PFPNOnPolicyMixin
 
 __all__ = [
     "ACTOR_STEP_SIZES",
@@ -37,6 +37,7 @@ __all__ = [
     "check_study_args",
     "convert_dpg_params",
     "convert_pfpn_params",
+    "is_pfpn_policy",
     "open_storage",
     "parse_pfpn_params",
     "pfpn_converter",
@@ -63,6 +64,15 @@ PFPN_PARAMS = ("n_particles", "resample_interval", "resample_threshold_scale", "
 ACTOR_STEP_SIZES = (1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2)
 #: Log grid of the critic step sizes ``alpha_w`` and ``alpha_v``.
 CRITIC_STEP_SIZES = (1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1)
+
+
+def is_pfpn_policy(policy_class: type) -> bool:
+    """Whether ``policy_class`` is a PFPN policy (on- or off-policy).
+
+    :param policy_class: a policy class
+    :return: whether it takes the PFPN knobs
+    """
+    return issubclass(policy_class, (PFPNOnPolicyMixin, PFPNOffPolicyMixin))
 
 
 def _has_temperature(policy_class: type) -> bool:

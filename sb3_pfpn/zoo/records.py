@@ -7,8 +7,8 @@ hyperparameters it trained with). This turns each such run into a record of the 
 runner's JSONL format, so zoo-trained runs get the runner's rliable table and curves::
 
     python -m sb3_pfpn.zoo.records --runs gaussian_zoo=logs/gaussian pfpn_tuned=logs/tuned \\
-        --results benchmarks/results/ppo_tuned_pfpn.jsonl
-    python -m sb3_pfpn.benchmark report --results benchmarks/results/ppo_tuned_pfpn.jsonl
+        --results benchmarks/results/zoo_tuning/ppo_tuned_pfpn.jsonl
+    python -m sb3_pfpn.benchmark report --results benchmarks/results/zoo_tuning/ppo_tuned_pfpn.jsonl
 
 A run's curve is the zoo's own evaluation (deterministic for every non-Atari env, as rl_zoo3
 does); ``wall_s`` is the longest training-monitor time of the run (the zoo records no wall
