@@ -3,7 +3,7 @@ returns, and PPO's per-update diagnostics (tables and one figure per env).
 
 Example (the quick-tier ablation of docs/results.md)::
 
-    python scripts/ablation_report.py --results benchmarks/results/ablation_quick.jsonl
+    python scripts/ablation_report.py --results benchmarks/results/ablations/ablation_quick.jsonl
 """
 
 from __future__ import annotations

@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--sac-extra-alphas", nargs="+", type=float, default=[1e-3, 1e-2])
     parser.add_argument("--variances", nargs="+", type=float, default=[1e-4, 1e-2, 1.0])
     parser.add_argument("--alpha-ys", nargs="+", type=float, default=[1e-2, 1e-1])
-    parser.add_argument("--out-dir", default="benchmarks/results")
+    parser.add_argument("--out-dir", default="benchmarks/results/dpg_bandit")
     args = parser.parse_args(argv)
     th.set_num_threads(1)
     out = Path(args.out_dir)

@@ -7,7 +7,8 @@ name their machine, date and load average).
 
 Example::
 
-    python scripts/bench_dpg_updates.py --updates 2000 --baseline benchmarks/results/dpg_updates_baseline.json
+    python scripts/bench_dpg_updates.py --updates 2000 \\
+        --baseline benchmarks/results/dpg_updates/dpg_updates_baseline_rerun.json
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ def main() -> None:
     """Benchmark every configuration and variant, write JSON and markdown."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--updates", type=int, default=2000)
-    parser.add_argument("--out-dir", default="benchmarks/results")
+    parser.add_argument("--out-dir", default="benchmarks/results/dpg_updates")
     parser.add_argument("--name", default="dpg_updates", help="output file stem")
     parser.add_argument("--baseline", default=None, help="a JSON written by this script, shown side by side")
     args = parser.parse_args()

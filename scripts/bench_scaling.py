@@ -28,7 +28,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--timesteps", type=int, default=4096)
     parser.add_argument("--warmup", type=int, default=2048)
-    parser.add_argument("--out-dir", default="benchmarks/results")
+    parser.add_argument("--out-dir", default="benchmarks/results/cost")
     args = parser.parse_args()
     runs, rows = scaling_table(args.action_dims, args.particles, args.repeats, args.timesteps, args.warmup)
     info = machine_info()

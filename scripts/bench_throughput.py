@@ -43,7 +43,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--flush-denormal", action="store_true", help="torch.set_flush_denormal(True) for the benchmark (x86 CPUs)"
     )
-    parser.add_argument("--out-dir", default="benchmarks/results", help="where the JSON and markdown go")
+    parser.add_argument("--out-dir", default="benchmarks/results/cost", help="where the JSON and markdown go")
     return parser.parse_args(argv)
 
 

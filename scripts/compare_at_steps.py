@@ -1,9 +1,9 @@
 """Compare benchmark runs at equal steps, across results files and budgets (read off the eval curves).
 
-Example (the quick tier's PFPN runs against the 160k-step ablations)::
+Example (the quick tier's PFPN runs against the 300k-step ablation, at 160k steps)::
 
-    python scripts/compare_at_steps.py --steps 160000 --results benchmarks/results/quick_tier.jsonl \\
-        benchmarks/results/ablation_pfpn.jsonl --labels pfpn10 "pfpn10[logits_gain=1.0]" --seeds 0 1 2
+    python scripts/compare_at_steps.py --steps 160000 --results benchmarks/results/quick_tier/quick_tier.jsonl \\
+        benchmarks/results/ablations/ablation_quick.jsonl --labels pfpn10 "pfpn10[logits_gain=1.0]" --seeds 0 1 2
 """
 
 from __future__ import annotations

@@ -235,7 +235,7 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--eval-freq", type=int, default=10_000, help="env steps between evaluations")
     parser.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation")
     parser.add_argument("--workers", type=int, default=2, help="parallel processes")
-    parser.add_argument("--out-dir", default="benchmarks/results", help="where the JSONL, markdown and PNG go")
+    parser.add_argument("--out-dir", default="benchmarks/results/pendulum", help="where the JSONL, markdown and PNG go")
     return parser.parse_args()
 
 

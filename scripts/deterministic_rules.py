@@ -3,7 +3,8 @@
 Example (the rule comparison of docs/results.md, on the quick-tier ablation's models)::
 
     python scripts/deterministic_rules.py --save-dir runs/ablation_quick --episodes 10 \\
-        --results benchmarks/results/deterministic_rules.jsonl --table benchmarks/results/deterministic_rules.md
+        --results benchmarks/results/ablations/deterministic_rules.jsonl \\
+        --table benchmarks/results/ablations/deterministic_rules.md
 """
 
 from __future__ import annotations

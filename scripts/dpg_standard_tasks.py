@@ -142,7 +142,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--select-seeds", nargs="+", type=int, default=[100, 101])
     parser.add_argument("--report-seeds", nargs="+", type=int, default=list(range(10)))
     parser.add_argument("--grid", default=None, help="JSON {method: [config, ...]} replacing the default grid")
-    parser.add_argument("--out-dir", default="benchmarks/results")
+    parser.add_argument("--out-dir", default="benchmarks/results/dpg_standard_tasks")
     parser.add_argument("--name", default="dpg_paper_tasks")
     parser.add_argument("--report-only", action="store_true", help="rebuild the table and figures from the records")
     args = parser.parse_args(argv)

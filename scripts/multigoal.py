@@ -20,7 +20,7 @@ def main() -> None:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
     parser.add_argument("--timesteps", type=int, default=80_000)
     parser.add_argument("--eval-episodes", type=int, default=200, help="stochastic evaluation episodes per run")
-    parser.add_argument("--out", default="benchmarks/results/multigoal.jsonl", help="JSONL records (resumable)")
+    parser.add_argument("--out", default="benchmarks/results/multigoal/multigoal.jsonl", help="JSONL records (resumable)")
     parser.add_argument("--figures", default="docs/figures", help="where the multigoal_*.png figures go")
     parser.add_argument("--report-only", action="store_true", help="rebuild the report from the records, train nothing")
     args = parser.parse_args()

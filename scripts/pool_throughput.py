@@ -6,7 +6,7 @@ that draws whole runs. With ``--target`` it says whether the interval clears it.
 
 Example::
 
-    python scripts/pool_throughput.py benchmarks/results/throughput_td3_HalfCheetahBulletEnv-v0_acting*.json --target 0.93
+    python scripts/pool_throughput.py RUN1.json RUN2.json RUN3.json --target 0.93  # JSON files of bench_throughput.py
 """
 
 from __future__ import annotations

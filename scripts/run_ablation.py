@@ -12,8 +12,8 @@ evaluates the stochastic policy as well as the deterministic one at every eval p
 Example (the logits-gain A/B of the quick tier: SB3's 0.01 against the reference's 1.0)::
 
     python scripts/run_ablation.py --envs Pendulum-v1 --seeds 0 1 2 --timesteps 100000 \\
-        --policy-kwargs '{}' '{"logits_gain": 1.0}' --results benchmarks/results/ablation_logits_gain.jsonl
-    python -m sb3_pfpn.benchmark report --results benchmarks/results/ablation_logits_gain.jsonl
+        --policy-kwargs '{}' '{"logits_gain": 1.0}' --results benchmarks/results/ablations/ablation_logits_gain.jsonl
+    python -m sb3_pfpn.benchmark report --results benchmarks/results/ablations/ablation_logits_gain.jsonl
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Learning tests (slow; ``make test-slow``): PFPN must actually learn.
 
-Thresholds come from the benchmark runs in ``benchmarks/results/`` (same settings): PPO + PFPN
+Thresholds come from the benchmark runs in ``benchmarks/results/pendulum/`` (same settings): PPO + PFPN
 on Pendulum-v1 reached -147 to -214 after 100k steps over 5 seeds, SB3's Gaussian policy
 -188 to -640 (median -537).
 """

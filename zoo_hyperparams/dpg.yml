@@ -20,7 +20,7 @@
 #   actor without bias (mu = theta), least-squares critic refitted on each batch of 2m steps
 #   (`critic: 'lstsq'`, `incremental: false`), natural actor step, the 2m steps of a batch as 2m
 #   parallel bandits (`n_envs: 2m`, `train_freq: 1`), 20k steps. alpha_theta and sigma_beta are
-#   the configs selected by scripts/bandit_reproduction.py (benchmarks/results/bandit.md, 5 runs,
+#   the configs selected by scripts/bandit_reproduction.py (benchmarks/results/dpg_bandit/bandit.md, 5 runs,
 #   2026-12-15): sigma_beta^2 = 1e-6 (noise_std = sigma_beta / bound = 0.001 / 10) for every m
 #   (the smallest variance of the grid).
 #   One difference from that script: the problem seed is the env's default 0 whatever the run
@@ -28,15 +28,15 @@
 #   (its `zero_init` default since sb3-pfpn 0.2), as the script does.
 # - The MlpPolicy entries for Bullet tasks that were here (never run) are removed; the default
 #   `DPG("MlpPolicy", env)` is checked by `python -m sb3_pfpn.experiments.dpg_paper.defaults_check`
-#   (benchmarks/results/dpg_defaults.md): it does not diverge, it does not learn these tasks either.
+#   (benchmarks/results/dpg_defaults/dpg_defaults.md): it does not diverge, it does not learn these tasks either.
 
 # --- the paper's section 5.2: linear actor on tile coding -----------------------------------
 # Pendulum-v1: the actor bounded to the action box and without a bias (`bounded_actor=True,
 # actor_bias=False`; the paper's linear actor theta^T phi(s) has no bias, the bounded output is a
 # deviation). Step sizes selected by scripts/dpg_standard_tasks.py
-# (benchmarks/results/dpg_pendulum200.md, 2026-12-15: 100k steps, gymnasium's 200-step episodes,
+# (benchmarks/results/dpg_defaults/dpg_pendulum200.md, 2026-12-15: 100k steps, gymnasium's 200-step episodes,
 # selected on 2 seeds, reported on 10: -151 against zero torque's -1072); checked with the DPG
-# class by `python -m sb3_pfpn.experiments.dpg_paper.defaults_check` (benchmarks/results/dpg_defaults.md).
+# class by `python -m sb3_pfpn.experiments.dpg_paper.defaults_check` (benchmarks/results/dpg_defaults/dpg_defaults.md).
 Pendulum-v1: &tile-coded
   n_timesteps: !!float 1e5
   policy: 'LinearPolicy'
@@ -54,11 +54,11 @@ Pendulum-v1: &tile-coded
                        bounded_actor=True, actor_bias=False)"
 
 # Mountain car: the bounded linear actor (with its bias) at the settings scripts/dpg_standard_tasks.py
-# selected for `copdac_q_bounded` (benchmarks/results/dpg_5_2_control.md, 2026-12-15: 100k steps,
+# selected for `copdac_q_bounded` (benchmarks/results/dpg_5_2_control.md at commit ed77d13, 2026-12-15: 100k steps,
 # selected on 2 seeds: goal on 10 of 10 report seeds), including the 5.2 protocol's 5000-step
 # training episodes (`env_kwargs: max_episode_steps`; with gymnasium's 999-step cut the DPG class
 # reached the goal on 1 of 5 seeds). Checked with the DPG class by `python -m
-# sb3_pfpn.experiments.dpg_paper.defaults_check --max-episode-steps 5000` (benchmarks/results/dpg_defaults.md): goal
+# sb3_pfpn.experiments.dpg_paper.defaults_check --max-episode-steps 5000` (benchmarks/results/dpg_defaults/dpg_defaults.md): goal
 # on 5 of 5 seeds. The zoo's evaluation env keeps gymnasium's 999 steps unless
 # `--eval-env-kwargs max_episode_steps:5000` is given.
 MountainCarContinuous-v0:
@@ -74,10 +74,10 @@ MountainCarContinuous-v0:
 # The puddle world: the same features with the actor bounded to the action box
 # (`bounded_actor=True`, a deviation from the paper's unbounded linear actor, which diverged in
 # every config of a 100k-step sweep). Step sizes selected by scripts/dpg_standard_tasks.py
-# (`copdac_q_bounded`, benchmarks/results/dpg_5_2_puddle.md, 2026-12-15: 100k steps, selected on
+# (`copdac_q_bounded`, benchmarks/results/dpg_standard_tasks/dpg_5_2_puddle.md, 2026-12-15: 100k steps, selected on
 # 2 seeds, reported on 30: the goal in 20 of 30), behaviour noise std 1.0 included; checked with the
 # DPG class itself at these settings by `python -m sb3_pfpn.experiments.dpg_paper.defaults_check`
-# (benchmarks/results/dpg_defaults.md, "settings" column): the goal on 11 of 20 seeds at 50k steps
+# (benchmarks/results/dpg_defaults/dpg_defaults.md, "settings" column): the goal on 11 of 20 seeds at 50k steps
 # (2 of 5 with std 0.5). Runs that fail never find the goal, or sit in a corner after one or two.
 sb3_pfpn/PuddleWorld-v0:
   <<: *tile-coded

@@ -5,7 +5,7 @@
 #
 # Where the values come from. NOTHING HERE HAS BEEN TUNED BY THIS PROJECT: the values are
 # copied from the two sources below; only `Pendulum-v1` has been run with (nearly) these values
-# so far (benchmarks/results/learning_ppo_Pendulum-v1.md, 100k steps, 5 seeds; see below).
+# so far (benchmarks/results/pendulum/learning_ppo_Pendulum-v1.md, 100k steps, 5 seeds; see below).
 #
 # - PyBullet tasks (HalfCheetah, Ant, Reacher, InvertedDoublePendulum, Humanoid): the PFPN
 #   reference implementation's PPO Bullet settings (Xu & Karamouzas, arXiv 2003.06959; the same

@@ -6,7 +6,7 @@
 #
 # Where the values come from. NOTHING HERE HAS BEEN TUNED BY THIS PROJECT: the values are
 # copied from the two sources below, and only `Pendulum-v1` has been run with them so far
-# (benchmarks/results/learning_sac_Pendulum-v1.md, 20k steps, 3 seeds).
+# (benchmarks/results/pendulum/learning_sac_Pendulum-v1.md, 20k steps, 3 seeds).
 #
 # - PyBullet tasks (HalfCheetah, Ant, Reacher, InvertedDoublePendulum, Humanoid): the PFPN
 #   reference implementation's SAC settings (Xu & Karamouzas, arXiv 2003.06959): batch 256,

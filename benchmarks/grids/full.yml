@@ -26,4 +26,4 @@ eval_freq: 20_000
 eval_episodes: 10
 n_particles: 10
 n_bins: 11
-results: benchmarks/results/full_tier.jsonl
+results: benchmarks/results/full_tier/full_tier.jsonl

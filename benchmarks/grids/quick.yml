@@ -11,4 +11,4 @@ eval_freq: 20_000
 eval_episodes: 5
 n_particles: 10
 n_bins: 11
-results: benchmarks/results/quick_tier.jsonl
+results: benchmarks/results/quick_tier/quick_tier.jsonl

@@ -8,7 +8,7 @@ to a file as they finish, so an interrupted check keeps what it ran.
 Command line::
 
     python -m sb3_pfpn.experiments.dpg_paper.defaults_check --envs Pendulum-v1 MountainCarContinuous-v0 \\
-        --seeds 0 1 2 3 4 --steps 20000 --out benchmarks/results/dpg_defaults.jsonl
+        --seeds 0 1 2 3 4 --steps 20000 --out benchmarks/results/dpg_defaults/dpg_defaults.jsonl
 """
 
 from __future__ import annotations
@@ -201,7 +201,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
     parser.add_argument("--steps", type=int, default=50_000)
     parser.add_argument("--eval-episodes", type=int, default=5)
-    parser.add_argument("--out", default="benchmarks/results/dpg_defaults.jsonl")
+    parser.add_argument("--out", default="benchmarks/results/dpg_defaults/dpg_defaults.jsonl")
     parser.add_argument("--algo", choices=["dpg", "td3"], default="dpg", help="td3: SB3's TD3 at equal steps")
     parser.add_argument("--policy", default="MlpPolicy", help="DPG policy (the check itself: MlpPolicy)")
     parser.add_argument(
