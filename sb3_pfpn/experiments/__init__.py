@@ -1,6 +1,7 @@
 """The lab: every paper reproduction and study behind the published results, above the library.
 
-One subpackage per study, each with one entry point (``python -m sb3_pfpn.experiments.<study>``):
+One subpackage per study (their command lines are the thin scripts in ``scripts/`` and the
+benchmark grids in ``benchmarks/grids/``):
 
 - :mod:`sb3_pfpn.experiments.pfpn_claims`: the PFPN paper's claims -- the multi-goal toy, the
   ablations, the deterministic rules, the paper-budget runs (``benchmarks/grids/paper_budget.yml``);

@@ -3,6 +3,4 @@ bandit of section 5.1 (:mod:`.bandit`), the standard tasks of section 5.2 (:mod:
 with their tile-coded linear learners (:mod:`.learners`: COPDAC-Q's twin, the stochastic
 actor-critic ``StochasticActorCritic`` -- the paper's SAC, not SB3's -- and ``OffPAC``), and the
 check of ``DPG``'s defaults (:mod:`.defaults_check`).
-
-Entry point: ``python -m sb3_pfpn.experiments.dpg_paper --help``.
 """

@@ -1,6 +1,4 @@
 """The PFPN paper's claims, measured: the multi-goal toy (:mod:`.multigoal`, :mod:`.multigoal_report`),
 the ablations (:mod:`.ablation_report`), the deterministic rules (:mod:`.deterministic_rules`); the
 paper-budget runs are a benchmark grid (``benchmarks/grids/paper_budget.yml``).
-
-Entry point: ``python -m sb3_pfpn.experiments.pfpn_claims --help``.
 """
