@@ -35,6 +35,8 @@ DIAGNOSTICS: tuple[tuple[str, str], ...] = (
     ("action_spread", "PFPN mixture std"),
     ("std_median", "particle std (median)"),
     ("weight_entropy_per_dim", "weight entropy / dim"),
+    ("top_weight_share", "top weight > 0.9 (share)"),
+    ("loc_displacement", "particle mean moved"),
 )
 
 
@@ -144,7 +146,7 @@ def plot_diagnostics(records: list[dict[str, Any]], out_dir: str | Path, prefix:
         by_env[env_id][label] = rs
     written = []
     for env_id, by_label in sorted(by_env.items()):
-        fig, axes = plt.subplots(2, 4, figsize=(18, 7), dpi=110)
+        fig, axes = plt.subplots(2, 5, figsize=(22, 7), dpi=110)
         for ax, (field, title) in zip(axes.flat, (*DIAGNOSTICS, ("", "")), strict=True):
             if not field:
                 ax.axis("off")
