@@ -23,6 +23,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--results", required=True, help="JSONL records of scripts/run_ablation.py --eval-stochastic")
     parser.add_argument("--out-dir", default=None, help="folder for the tables and PNGs (default: next to --results)")
+    parser.add_argument(
+        "--at", type=int, nargs="+", default=[50_000, 150_000, 300_000], help="budgets of the diagnostics table"
+    )
+    parser.add_argument("--window", type=int, default=20_000, help="env steps of updates averaged at each budget")
+    parser.add_argument("--title", default="PFPN ablation", help="the table's title")
     args = parser.parse_args()
     results = Path(args.results)
     out = Path(args.out_dir) if args.out_dir else results.parent
@@ -30,7 +35,7 @@ def main() -> None:
     if not records:
         raise SystemExit(f"{results} holds no records")
     table = out / f"{results.stem}.md"
-    write_report(records, table, f"PFPN ablation: {results.stem}", shlex.join(["python", *sys.argv]))
+    write_report(records, table, f"{args.title}: {results.stem}", shlex.join(["python", *sys.argv]))
     plot_curves(records, out, prefix=results.stem)
     plot_diagnostics(records, out, prefix=f"{results.stem}_diagnostics")
     extra = [
@@ -42,10 +47,10 @@ def main() -> None:
         returns_table(records),
         "## What PPO saw",
         "",
-        "Median over seeds of each quantity averaged over the updates of the 20k steps up to each budget "
-        "(SB3's `train/*` values; weight entropy per action dimension is log(n) for uniform weights).",
+        f"Median over seeds of each quantity averaged over the updates of the {args.window // 1000}k steps up to "
+        "each budget (SB3's `train/*` values; weight entropy per action dimension is log(n) for uniform weights).",
         "",
-        diagnostics_table(records),
+        diagnostics_table(records, at=tuple(args.at), window=args.window),
     ]
     with table.open("a", encoding="utf-8") as f:
         f.write("\n".join(extra))
