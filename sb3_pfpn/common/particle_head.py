@@ -106,15 +106,7 @@ class ParticleHead(Resampling):
     :param squashed: whether the policy squashes the particles with ``tanh``
     """
 
-    weight_max: th.Tensor
-    weight_sum: th.Tensor
-    log_entropy_sum: th.Tensor
-    log_spread_sum: th.Tensor
-    log_top_sum: th.Tensor
-    log_states: th.Tensor
-    n_acted: th.Tensor
-    n_resampled: th.Tensor
-    resample_pending: th.Tensor
+    # (the buffers' annotations are WeightStatistics' and Resampling's)
 
     def __init__(
         self,
