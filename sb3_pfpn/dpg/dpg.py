@@ -24,6 +24,8 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples, Schedule
 from torch.func import functional_call, jvp, vjp, vmap
 
+from sb3_pfpn.dpg.errors import DivergenceError, divergence_error
+from sb3_pfpn.dpg.incremental import lean_loop_applies, learn_incremental
 from sb3_pfpn.dpg.policies import BoxSquash, DPGPolicy, LinearPolicy, MlpPolicy
 
 __all__ = ["DPG", "DivergenceError"]
@@ -70,13 +72,6 @@ def _add_flat(params: list[th.Tensor], step: th.Tensor) -> None:
         start += p.numel()
 
 
-class DivergenceError(RuntimeError, ValueError):
-    """The updates produced non-finite parameters; the message names the step sizes to reduce.
-
-    Also a ``ValueError``, so an rl_zoo3 ``-optimize`` search prunes a diverging trial instead of stopping.
-    """
-
-
 class DPG(OffPolicyAlgorithm):
     """Compatible off-policy deterministic actor-critic (COPDAC-Q / COPDAC-GQ), Silver et al. 2014.
 
@@ -110,6 +105,10 @@ class DPG(OffPolicyAlgorithm):
         the feature scale. A deviation from the paper (``False``: the paper's (21)/(22))
     :param incremental: update on every new transition once, in order (the paper); ``False``
         averages the updates over ``batch_size`` transitions sampled from the replay buffer
+    :param lean_loop: in incremental mode with one env, run the lean loop of
+        :mod:`sb3_pfpn.dpg.incremental` (the same steps and updates, without the replay buffer's
+        write-then-sample and the per-update logger calls; closed-form NumPy updates for linear
+        policies on the CPU). It does not fill ``replay_buffer``. ``False``: SB3's generic loop
     :param buffer_size: replay buffer size
     :param learning_starts: steps before the first update
     :param batch_size: 1 in incremental mode; the minibatch otherwise (or the least-squares batch)
@@ -146,6 +145,7 @@ class DPG(OffPolicyAlgorithm):
         critic: str = "td",
         normalize_critic_step: bool = False,
         incremental: bool = True,
+        lean_loop: bool = True,
         buffer_size: int = 100_000,
         learning_starts: int = 0,
         batch_size: int = 1,
@@ -180,7 +180,8 @@ class DPG(OffPolicyAlgorithm):
             raise ValueError("critic='lstsq' fits a batch: pass incremental=False and batch_size >= the number of features")
         self.alpha_theta, self.alpha_w, self.alpha_v, self.alpha_u = alpha_theta, alpha_w, alpha_v, alpha_u
         self.variant, self.natural, self.critic, self.incremental = variant, natural, critic, incremental
-        self.normalize_critic_step = normalize_critic_step
+        self.normalize_critic_step, self.lean_loop = normalize_critic_step, lean_loop
+        self._lean_pending: list[tuple[np.ndarray, np.ndarray, np.ndarray, float, float]] = []
         super().__init__(
             policy,
             env,
@@ -451,11 +452,7 @@ class DPG(OffPolicyAlgorithm):
         # one reduction over w and every parameter (a sum of finite values overflows only when they are huge)
         total = self.policy.w.sum() + sum(p.sum() for p in self.policy.actor_params + self.policy.value_params)
         if not th.isfinite(total):
-            raise DivergenceError(
-                f"DPG diverged after {self._n_updates} updates (non-finite actor, critic or w) with step sizes {alphas}. "
-                "Reduce alpha_theta / alpha_w / alpha_v (the critic must learn faster than the actor, but stably), "
-                "or normalise rewards (VecNormalize)."
-            )
+            raise divergence_error(self._n_updates, alphas)
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         for key, value in alphas.items():
             self.logger.record(f"train/{key}", value)
@@ -476,6 +473,15 @@ class DPG(OffPolicyAlgorithm):
         """SB3's ``learn``."""
         if reset_num_timesteps:
             self._trained_upto = 0
+            self._lean_pending = []
+        if self.env is not None and lean_loop_applies(self):
+            total_timesteps, callback = self._setup_learn(
+                total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+            )
+            callback.on_training_start(locals(), globals())
+            learn_incremental(self, total_timesteps, callback, log_interval)
+            callback.on_training_end()
+            return self
         return super().learn(
             total_timesteps=total_timesteps,
             callback=callback,
@@ -486,7 +492,7 @@ class DPG(OffPolicyAlgorithm):
         )
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_alpha_fns", "_action_low", "_action_half_range"]
+        return [*super()._excluded_save_params(), "_alpha_fns", "_action_low", "_action_half_range", "_lean_pending"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy"], []

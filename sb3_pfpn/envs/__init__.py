@@ -3,6 +3,8 @@
 - ``sb3_pfpn/ContinuousBandit-v0`` (kwargs ``m``, ``problem_seed``, ...), also as
   ``ContinuousBandit10-v0``, ``ContinuousBandit25-v0``, ``ContinuousBandit50-v0``;
 - ``sb3_pfpn/PuddleWorld-v0`` (episodes cut at 5000 steps, as in the DPG paper);
+- ``sb3_pfpn/InvertedPendulumSwingUp-v0``, Doya's pendulum of the DPG paper's section 5.2
+  (episodes cut at 5000 steps);
 - ``sb3_pfpn/MultiGoal-v0`` and ``sb3_pfpn/MultiGoal1D-v0``, the PFPN reference's multi-goal
   toys (its ``TwoDimensionBandit-v0`` / ``OneDimensionBandit-v0``, episodes cut at 10 steps).
 
@@ -19,9 +21,17 @@ import gymnasium as gym
 from sb3_pfpn.envs.bandit import ContinuousBanditEnv
 from sb3_pfpn.envs.binned import BinnedActions
 from sb3_pfpn.envs.multigoal import MultiGoalEnv
+from sb3_pfpn.envs.pendulum import InvertedPendulumSwingUpEnv
 from sb3_pfpn.envs.puddle import PuddleWorldEnv
 
-__all__ = ["BinnedActions", "ContinuousBanditEnv", "MultiGoalEnv", "PuddleWorldEnv", "register_envs"]
+__all__ = [
+    "BinnedActions",
+    "ContinuousBanditEnv",
+    "InvertedPendulumSwingUpEnv",
+    "MultiGoalEnv",
+    "PuddleWorldEnv",
+    "register_envs",
+]
 
 
 def register_envs() -> None:
@@ -32,6 +42,7 @@ def register_envs() -> None:
         "sb3_pfpn/ContinuousBandit25-v0": ("sb3_pfpn.envs.bandit:ContinuousBanditEnv", {"m": 25}, 1),
         "sb3_pfpn/ContinuousBandit50-v0": ("sb3_pfpn.envs.bandit:ContinuousBanditEnv", {"m": 50}, 1),
         "sb3_pfpn/PuddleWorld-v0": ("sb3_pfpn.envs.puddle:PuddleWorldEnv", {}, 5000),
+        "sb3_pfpn/InvertedPendulumSwingUp-v0": ("sb3_pfpn.envs.pendulum:InvertedPendulumSwingUpEnv", {}, 5000),
         "sb3_pfpn/MultiGoal-v0": ("sb3_pfpn.envs.multigoal:MultiGoalEnv", {}, 10),
         "sb3_pfpn/MultiGoal1D-v0": (
             "sb3_pfpn.envs.multigoal:MultiGoalEnv",
