@@ -161,3 +161,28 @@ def test_divergence_is_reported_by_the_lean_loop() -> None:
     model = DPG("LinearPolicy", gym.make("Pendulum-v1"), alpha_w=1e6, alpha_v=1e6, alpha_theta=1e6, policy_kwargs=TILES)
     with pytest.raises(DivergenceError, match="Reduce alpha_theta"):
         model.learn(2000)
+
+
+def test_loop_benchmark_times_our_side_and_tabulates_a_ratio() -> None:
+    from sb3_pfpn.experiments.cost.dpg_loop import run_ours, summarize
+
+    records = [run_ours(lean, steps=300, warmup=100, seed=0) for lean in (True, False)]
+    assert {r["loop"] for r in records} == {"lean", "generic"} and all(r["steps_per_s"] > 0 for r in records)
+    assert records[0]["n_features"] == 10 * 11 * 11  # 10 tilings of (10 + 1)^2 tiles
+    theirs = {"library": "mushroom_rl", "env": "port", "steps_per_s": records[0]["steps_per_s"] / 2}
+    table = summarize([*records, theirs])
+    assert "ours / MushroomRL" in table[0] and "| 2.00 |" in table[2]
+
+
+def test_pendulum_port_follows_doyas_dynamics() -> None:
+    env = gym.make("sb3_pfpn/InvertedPendulumSwingUp-v0")
+    obs, _ = env.reset(seed=0)
+    assert env.spec is not None and env.spec.max_episode_steps == 5000
+    np.testing.assert_allclose(obs, [np.pi / 2, 0.0], rtol=1e-6)  # starts horizontal, at rest
+    obs, reward, terminated, truncated, _ = env.step(np.array([0.0], dtype=np.float32))
+    # from rest at theta = pi/2, gravity alone: omega' = g sin(theta) = 9.8, so omega ~ 0.098 after 0.01 s
+    assert abs(obs[1] - 0.098) < 1e-3 and obs[0] > np.pi / 2 and not terminated and not truncated
+    assert abs(reward - np.cos(obs[0])) < 1e-6
+    for _ in range(300):
+        obs, *_ = env.step(np.array([99.0], dtype=np.float32))  # capped at 5
+    assert abs(obs[1]) <= 5 / 2 * np.pi + 1e-6 and -np.pi <= obs[0] < np.pi

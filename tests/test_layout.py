@@ -80,4 +80,5 @@ def test_the_0_2_module_paths_import_the_moved_modules_with_a_warning() -> None:
 
 def test_the_dpg_room_holds_the_algorithm_and_its_policies_only() -> None:
     room = sorted(p.name for p in (REPO / "sb3_pfpn" / "dpg").glob("*.py"))
-    assert room == ["__init__.py", "dpg.py", "policies.py"]
+    # the algorithm (dpg.py, its lean incremental loop and its error) and its policies
+    assert room == ["__init__.py", "dpg.py", "errors.py", "incremental.py", "policies.py"]

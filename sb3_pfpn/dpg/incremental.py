@@ -20,7 +20,7 @@ the generic loop, ``lean_loop=False``, if you need it).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import torch as th
@@ -31,13 +31,14 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from sb3_pfpn.dpg.errors import divergence_error
 from sb3_pfpn.dpg.policies import BoxSquash, DPGPolicy
 
-if TYPE_CHECKING:
-    from sb3_pfpn.dpg.dpg import DPG
+#: The model these functions drive: a :class:`~sb3_pfpn.dpg.DPG` (typed loosely here, since
+#: ``sb3_pfpn.dpg.dpg`` imports this module).
+DPGModel = Any
 
 __all__ = ["LinearKernel", "TorchKernel", "lean_loop_applies", "learn_incremental"]
 
 
-def lean_loop_applies(model: DPG) -> bool:
+def lean_loop_applies(model: DPGModel) -> bool:
     """Whether :func:`learn_incremental` can run ``model``: incremental TD critic, one env, ``train_freq`` in steps."""
     env = model.env
     return bool(
@@ -46,7 +47,7 @@ def lean_loop_applies(model: DPG) -> bool:
         and model.critic == "td"
         and env is not None
         and env.num_envs == 1
-        and model.train_freq.unit.value == "step"  # type: ignore[union-attr]
+        and model.train_freq.unit.value == "step"
         and model.gradient_steps == 1
         and isinstance(model.observation_space, spaces.Box)
     )
@@ -55,7 +56,7 @@ def lean_loop_applies(model: DPG) -> bool:
 class TorchKernel:
     """Any DPG policy: the action from the actor, the update from ``DPG._update`` on one transition."""
 
-    def __init__(self, model: DPG) -> None:
+    def __init__(self, model: DPGModel) -> None:
         self.model = model
         self.policy: DPGPolicy = model.policy
         self.device = model.device
@@ -110,7 +111,7 @@ class LinearKernel:
         baseline on the same features, on the CPU
     """
 
-    def __init__(self, model: DPG) -> None:
+    def __init__(self, model: DPGModel) -> None:
         policy = model.policy
         self.model, self.policy = model, policy
         actor, value_net = policy.actor, policy.value_net
@@ -139,7 +140,7 @@ class LinearKernel:
         self._cache: tuple[np.ndarray, np.ndarray] | None = None  # (obs, features) of the last state seen
 
     @staticmethod
-    def applies(model: DPG) -> bool:
+    def applies(model: DPGModel) -> bool:
         """The policy is linear (bounded or not) with a linear baseline on the same kind of fixed features, on the CPU."""
         policy = model.policy
         actor, value_net = policy.actor, policy.value_net
@@ -257,7 +258,7 @@ class LinearKernel:
         return bool(np.isfinite(total))
 
 
-def learn_incremental(model: DPG, total_timesteps: int, callback: BaseCallback, log_interval: int | None) -> None:
+def learn_incremental(model: DPGModel, total_timesteps: int, callback: BaseCallback, log_interval: int | None) -> None:
     """SB3's off-policy ``learn`` loop for ``train_freq=(k, "step")``, one env, one update per new transition.
 
     Called by ``DPG.learn`` after ``_setup_learn`` and ``callback.on_training_start``. Mirrors
@@ -275,7 +276,7 @@ def learn_incremental(model: DPG, total_timesteps: int, callback: BaseCallback, 
     action_noise = model.action_noise
     action_space = model.action_space
     low, high = action_space.low, action_space.high
-    learning_starts, k = model.learning_starts, int(model.train_freq.frequency)  # type: ignore[union-attr]
+    learning_starts, k = model.learning_starts, int(model.train_freq.frequency)
     pending = model._lean_pending  # transitions not updated on yet (warm-up), kept across learn() calls
     last_stats: dict[str, float] | None = None
     alphas: dict[str, float] = {}
@@ -369,7 +370,7 @@ def learn_incremental(model: DPG, total_timesteps: int, callback: BaseCallback, 
         _record_train(model, record, alphas, last_stats)
 
 
-def _record_train(model: DPG, record: Any, alphas: dict[str, float], stats: dict[str, float]) -> None:
+def _record_train(model: DPGModel, record: Any, alphas: dict[str, float], stats: dict[str, float]) -> None:
     """The ``train/`` values of the last update, as ``DPG.train`` records them."""
     record("train/n_updates", model._n_updates, exclude="tensorboard")
     for key, value in alphas.items():
