@@ -70,8 +70,13 @@ def test_compatible_identities_on_a_small_mlp_actor() -> None:
     assert at_mu["vjp"](at_mu["diff"]).abs().max() == 0
 
 
+#: The paper's linear setting (``LinearPolicy``'s defaults are the bounded, bias-free actor on chosen features).
+PAPER_LINEAR = dict(features_extractor_class="FlattenExtractor", bounded_actor=False, actor_bias=True)
+
+
 def tiny_model(**kwargs) -> DPG:
-    model = DPG("LinearPolicy", TinyEnv(), gamma=0.9, seed=0, **kwargs)
+    kwargs.setdefault("normalize_critic_step", False)
+    model = DPG("LinearPolicy", TinyEnv(), gamma=0.9, seed=0, policy_kwargs=PAPER_LINEAR, **kwargs)
     policy = model.policy
     with th.no_grad():
         policy.actor.head[0].weight.copy_(th.tensor([[0.5, -1.0]]))  # theta (actor bias: last entry)
@@ -218,7 +223,9 @@ def test_minibatch_mode_and_features_run_on_real_tasks() -> None:
         incremental=False,
         batch_size=16,
         variant="copdac_gq",
-        policy_kwargs=dict(features_extractor_class=TileCoding, features_extractor_kwargs=dict(n_tilings=4, n_tiles=4)),
+        policy_kwargs=dict(
+            features_extractor_class=TileCoding, features_extractor_kwargs=dict(n_tilings=4, n_tiles=4), actor_bias=True
+        ),
         seed=0,
     )
     model.learn(100)
@@ -275,7 +282,7 @@ def test_least_squares_critic_is_deterministic() -> None:
 
 def test_divergence_is_reported_clearly() -> None:
     env = gym.make("sb3_pfpn/ContinuousBandit-v0", m=3, problem_seed=0)
-    model = DPG("LinearPolicy", env, alpha_theta=1e6, alpha_w=1e6, alpha_v=1e6, seed=0)
+    model = DPG("LinearPolicy", env, alpha_theta=1e6, alpha_w=1e6, alpha_v=1e6, normalize_critic_step=False, seed=0)
     with pytest.raises(RuntimeError, match=r"DPG diverged.*Reduce alpha_theta") as info:
         model.learn(2000)
     assert isinstance(info.value, ValueError)  # rl_zoo3's -optimize prunes ValueErrors

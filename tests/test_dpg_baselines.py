@@ -40,7 +40,7 @@ def test_copdac_q_twin_equals_the_package_update(bounded: bool, bias: bool) -> N
     env = gym.make(env_id)
     tiles = dict(features_extractor_class=TileCoding, features_extractor_kwargs=dict(n_tilings=8, n_tiles=6))
     kwargs = dict(bounded_actor=bounded, actor_bias=bias, **tiles)
-    model = DPG("LinearPolicy", env_id, gamma=gamma, seed=0, **alphas, policy_kwargs=kwargs)
+    model = DPG("LinearPolicy", env_id, gamma=gamma, seed=0, **alphas, normalize_critic_step=False, policy_kwargs=kwargs)
     assert model.policy.actor.is_bounded_linear is bounded
     with th.no_grad():
         for p in model.policy.parameters():

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3.common.noise import NormalActionNoise
 
 import sb3_pfpn  # noqa: F401  (registers the envs)
 from sb3_pfpn import DPG, TileCoding
@@ -78,8 +79,13 @@ def test_mode_switches_are_skipped_for_mode_free_policies(monkeypatch: pytest.Mo
 
 
 def test_default_mlp_policy_is_bounded_and_does_not_diverge_on_pendulum() -> None:
-    """The issue's report: the unbounded actor diverged after 268 updates of Pendulum-v1 (seed 0); the default does not."""
-    unbounded = DPG("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(bounded_actor=False), seed=0)
+    """The issue's report: the unbounded actor diverged after 268 updates of Pendulum-v1 (seed 0); the default does not.
+
+    (The report's settings were the 0.2 defaults: the paper's critic steps, alpha 1e-3 / 1e-2 / 1e-2, Gaussian noise 0.1.)
+    """
+    old = dict(alpha_theta=1e-3, alpha_w=1e-2, alpha_v=1e-2, normalize_critic_step=False,
+               action_noise=NormalActionNoise(np.zeros(1), 0.1 * np.ones(1)))  # fmt: skip
+    unbounded = DPG("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(bounded_actor=False), seed=0, **old)
     with pytest.raises(DivergenceError):
         unbounded.learn(400)
     model = DPG("MlpPolicy", "Pendulum-v1", seed=0)
@@ -116,7 +122,10 @@ def test_defaults_check_records_the_issue_case() -> None:
     record = run_default("Pendulum-v1", 0, 300, eval_episodes=1)
     assert not record["diverged"] and record["n_updates"] == 300 and record["final_return"] < 0
     table = summarize([record])
-    assert table[-1].startswith("| dpg | defaults | Pendulum-v1 | 300 | [0] | 0 |")
+    assert table[-1].startswith("| dpg | MlpPolicy, defaults | Pendulum-v1 | 300 | [0] | 0 |")
+    assert record["resolved"]["normalize_critic_step"] == "True" and record["resolved"]["features"] == "FlattenExtractor"
+    old = {k: v for k, v in record.items() if k != "resolved"}  # a record of the 0.2 defaults, before "resolved"
+    assert summarize([old])[-1].startswith("| dpg | MlpPolicy, defaults of 0.2 | Pendulum-v1 |")
 
 
 def test_defaults_check_runs_documented_settings_and_counts_goals() -> None:
@@ -162,12 +171,14 @@ def test_zero_init_refuses_hidden_layers() -> None:
 
 
 def test_defaults_check_labels_and_refuses_bad_kwargs(capsys: pytest.CaptureFixture[str]) -> None:
-    """A LinearPolicy run without overrides is not labelled "defaults"; --kwargs that is not a JSON object is refused."""
+    """Runs are labelled by policy and "defaults" only without overrides; --kwargs that is not a JSON object is refused."""
     from sb3_pfpn.experiments.dpg_paper.defaults_check import main, summarize
 
     record = {"algo": "dpg", "env": "Pendulum-v1", "steps": 10, "seed": 0, "policy": "LinearPolicy", "overrides": {},
               "diverged": False, "final_return": -1.0}  # fmt: skip
-    assert summarize([record])[-1].startswith("| dpg | LinearPolicy | Pendulum-v1 |")
+    assert summarize([record])[-1].startswith("| dpg | LinearPolicy, defaults of 0.2 | Pendulum-v1 |")
+    record["overrides"] = {"alpha_theta": "0.1"}
+    assert summarize([record])[-1].startswith("| dpg | LinearPolicy alpha_theta=0.1 | Pendulum-v1 |")
     for bad in ("{gamma: 1}", "[1, 2]"):
         with pytest.raises(SystemExit):
             main(["--kwargs", bad, "--envs", "Pendulum-v1", "--seeds", "0", "--steps", "1"])

@@ -158,7 +158,15 @@ def test_loop_choice_falls_back_where_the_lean_loop_does_not_apply() -> None:
 def test_divergence_is_reported_by_the_lean_loop() -> None:
     from sb3_pfpn.dpg import DivergenceError
 
-    model = DPG("LinearPolicy", gym.make("Pendulum-v1"), alpha_w=1e6, alpha_v=1e6, alpha_theta=1e6, policy_kwargs=TILES)
+    model = DPG(
+        "LinearPolicy",
+        gym.make("Pendulum-v1"),
+        alpha_w=1e6,
+        alpha_v=1e6,
+        alpha_theta=1e6,
+        normalize_critic_step=False,
+        policy_kwargs={**TILES, "bounded_actor": False},
+    )
     with pytest.raises(DivergenceError, match="Reduce alpha_theta"):
         model.learn(2000)
 

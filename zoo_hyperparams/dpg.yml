@@ -43,6 +43,7 @@ Pendulum-v1: &tile-coded
   variant: 'copdac_q'
   natural: false
   incremental: true
+  normalize_critic_step: false    # the paper's critic steps (the DPG default is the normalised step)
   alpha_theta: 0.01
   alpha_w: 1.0
   alpha_v: 1.0
@@ -69,7 +70,7 @@ MountainCarContinuous-v0:
     max_episode_steps: 5000
   policy_kwargs: "dict(features_extractor_class='TileCoding',
                        features_extractor_kwargs=dict(n_tilings=8, n_tiles=6),
-                       bounded_actor=True)"
+                       bounded_actor=True, actor_bias=True)"
 
 # The puddle world: the same features with the actor bounded to the action box
 # (`bounded_actor=True`, a deviation from the paper's unbounded linear actor, which diverged in
@@ -86,7 +87,7 @@ sb3_pfpn/PuddleWorld-v0:
   noise_std: 1.0
   policy_kwargs: "dict(features_extractor_class='TileCoding',
                        features_extractor_kwargs=dict(n_tilings=8, n_tiles=6),
-                       bounded_actor=True)"
+                       bounded_actor=True, actor_bias=True)"
 
 # --- the paper's section 5.1: COPDAC-B on the quadratic bandit ------------------------------
 sb3_pfpn/ContinuousBandit-v0: &bandit
@@ -103,7 +104,7 @@ sb3_pfpn/ContinuousBandit-v0: &bandit
   buffer_size: 80
   noise_type: 'normal'
   noise_std: 0.0001               # sigma_beta = 0.001 in action units (bound 10)
-  policy_kwargs: "dict(actor_bias=False)"
+  policy_kwargs: "dict(actor_bias=False, bounded_actor=False, features_extractor_class='FlattenExtractor')"
 
 sb3_pfpn/ContinuousBandit25-v0:
   <<: *bandit

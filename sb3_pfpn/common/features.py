@@ -20,7 +20,14 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, FlattenExtractor
 
-__all__ = ["FEATURES_EXTRACTORS", "RBFFeatures", "TileCoding", "observation_range", "resolve_features_extractor"]
+__all__ = [
+    "FEATURES_EXTRACTORS",
+    "RBFFeatures",
+    "TileCoding",
+    "auto_features",
+    "observation_range",
+    "resolve_features_extractor",
+]
 
 
 def observation_range(
@@ -192,3 +199,31 @@ def resolve_features_extractor(spec: str | type[BaseFeaturesExtractor]) -> type[
     if not (isinstance(cls, type) and issubclass(cls, BaseFeaturesExtractor)):
         raise TypeError(f"features_extractor_class must be a BaseFeaturesExtractor subclass, got {cls!r}")
     return cls
+
+
+#: Largest observation size that :func:`auto_features` tiles (8 tilings of 7^d tiles: 19 208 features at d = 4).
+AUTO_TILE_MAX_DIM = 4
+
+
+def auto_features(observation_space: gym.Space) -> tuple[type[BaseFeaturesExtractor], dict[str, object]]:
+    """Fixed features for a linear policy, chosen from the observation space (``features_extractor_class="auto"``).
+
+    - A 1-D Box with finite bounds and at most :data:`AUTO_TILE_MAX_DIM` dimensions (Pendulum-v1,
+      MountainCarContinuous-v0, the puddle world): :class:`TileCoding` with 8 tilings of 6 tiles
+      per dimension over the bounds, the DPG paper's kind of features;
+    - anything else (unbounded boxes such as PyBullet's, more dimensions): the raw observation
+      (``FlattenExtractor``), i.e. a linear controller.
+
+    :param observation_space: the policy's observation space
+    :return: the extractor class and its keyword arguments
+    """
+    if (
+        isinstance(observation_space, gym.spaces.Box)
+        and len(observation_space.shape) == 1
+        and observation_space.shape[0] <= AUTO_TILE_MAX_DIM
+        and np.all(np.isfinite(observation_space.low))
+        and np.all(np.isfinite(observation_space.high))
+        and np.all(observation_space.high > observation_space.low)
+    ):
+        return TileCoding, {"n_tilings": 8, "n_tiles": 6}
+    return FlattenExtractor, {}

@@ -12,13 +12,14 @@ sample without materialising ``J``.
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
-from stable_baselines3.common.noise import ActionNoise, NormalActionNoise
+from stable_baselines3.common.noise import ActionNoise, OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples, Schedule
@@ -32,6 +33,8 @@ __all__ = ["DPG", "DivergenceError"]
 
 SelfDPG = TypeVar("SelfDPG", bound="DPG")
 VARIANTS = ("copdac_q", "copdac_gq")
+#: ``sigma`` of the default behaviour noise, SB3's Ornstein-Uhlenbeck process in the scaled action space.
+DEFAULT_NOISE_STD = 0.5
 CRITICS = ("td", "lstsq")
 
 
@@ -72,8 +75,35 @@ def _add_flat(params: list[th.Tensor], step: th.Tensor) -> None:
         start += p.numel()
 
 
+_NEURAL_ACTOR_WARNED = False
+
+
+def _warn_neural_actor(policy: DPGPolicy) -> None:
+    """Warn once per process that a neural actor with the compatible critic did not learn the standard tasks."""
+    global _NEURAL_ACTOR_WARNED
+    if _NEURAL_ACTOR_WARNED or policy.actor.is_linear or policy.actor.is_bounded_linear:
+        return
+    _NEURAL_ACTOR_WARNED = True
+    warnings.warn(
+        "DPG with a neural actor (MlpPolicy) and the compatible critic did not learn Pendulum-v1, "
+        "InvertedPendulumBulletEnv-v0, MountainCarContinuous-v0 or LunarLanderContinuous-v3 in the package's "
+        "measurements (docs: DPG, 'Defaults'); DPG('LinearPolicy', env) with its defaults does learn the first three. "
+        "For a neural deterministic actor at a fixed step budget, SB3's TD3 is the better tool.",
+        UserWarning,
+        stacklevel=3,
+    )
+
+
 class DPG(OffPolicyAlgorithm):
     """Compatible off-policy deterministic actor-critic (COPDAC-Q / COPDAC-GQ), Silver et al. 2014.
+
+    The defaults are the settings that learned the standard tasks with ``"LinearPolicy"`` (docs,
+    "Defaults that learn"): ``alpha_theta = 0.01``, ``alpha_w = alpha_v = 1`` with normalised
+    critic steps, Ornstein-Uhlenbeck behaviour noise of ``sigma = 0.5``. The paper's update is
+    ``normalize_critic_step=False`` with step sizes (and a Gaussian ``action_noise``) of your choice;
+    the paper's linear actor ``policy_kwargs=dict(bounded_actor=False, actor_bias=True)``. A neural
+    actor (``"MlpPolicy"``) with the compatible critic did not learn those tasks; ``DPG`` warns
+    once when one is built.
 
     Per transition ``(s, a, r, s')`` (a minibatch averages the same updates):
 
@@ -102,7 +132,8 @@ class DPG(OffPolicyAlgorithm):
     :param normalize_critic_step: divide each transition's critic increments (21)/(22) by
         ``1 + alpha_w |phi(s, a)|^2 + alpha_v |grad_v V(s)|^2`` (and (27) by ``1 + alpha_u |phi|^2``),
         the normalised-LMS step: one update never overshoots the transition's own TD error, whatever
-        the feature scale. A deviation from the paper (``False``: the paper's (21)/(22))
+        the feature scale, so ``alpha_w = alpha_v = 1`` (the defaults) is safe. A deviation from the
+        paper (the default); ``False``: the paper's (21)/(22), with step sizes to choose per task
     :param incremental: update on every new transition once, in order (the paper); ``False``
         averages the updates over ``batch_size`` transitions sampled from the replay buffer
     :param lean_loop: in incremental mode with one env, run the lean loop of
@@ -115,7 +146,10 @@ class DPG(OffPolicyAlgorithm):
     :param gamma: discount factor
     :param train_freq: update every ``train_freq`` steps
     :param gradient_steps: updates per call (1 in incremental mode)
-    :param action_noise: behaviour noise (scaled action space); default Gaussian with std ``0.1``
+    :param action_noise: behaviour noise (scaled action space); default SB3's Ornstein-Uhlenbeck
+        process with ``sigma = 0.5`` (temporally correlated: it found the goal of the mountain car
+        where Gaussian noise did not). The paper's behaviour policy is Gaussian:
+        ``NormalActionNoise(np.zeros(m), std * np.ones(m))``
     :param replay_buffer_class: replay buffer class
     :param replay_buffer_kwargs: its keyword arguments
     :param policy_kwargs: policy arguments (``net_arch``, ``features_extractor_class``, ...)
@@ -136,14 +170,14 @@ class DPG(OffPolicyAlgorithm):
         self,
         policy: str | type[DPGPolicy],
         env: GymEnv | str,
-        alpha_theta: float | Schedule = 1e-3,
-        alpha_w: float | Schedule = 1e-2,
-        alpha_v: float | Schedule = 1e-2,
+        alpha_theta: float | Schedule = 1e-2,
+        alpha_w: float | Schedule = 1.0,
+        alpha_v: float | Schedule = 1.0,
         alpha_u: float | Schedule = 1e-3,
         variant: str = "copdac_q",
         natural: bool = False,
         critic: str = "td",
-        normalize_critic_step: bool = False,
+        normalize_critic_step: bool = True,
         incremental: bool = True,
         lean_loop: bool = True,
         buffer_size: int = 100_000,
@@ -217,10 +251,11 @@ class DPG(OffPolicyAlgorithm):
                 f"DPG needs a continuous 1-D spaces.Box action space (its actor is deterministic), got {self.action_space!r}"
             )
         super()._setup_model()
+        _warn_neural_actor(self.policy)
         self._alpha_fns = {k: _schedule(getattr(self, k)) for k in ("alpha_theta", "alpha_w", "alpha_v", "alpha_u")}
         if self.action_noise is None:
             m = self.action_space.shape[0]
-            self.action_noise = NormalActionNoise(np.zeros(m), 0.1 * np.ones(m))
+            self.action_noise = OrnsteinUhlenbeckActionNoise(np.zeros(m), DEFAULT_NOISE_STD * np.ones(m))
         if self.critic == "lstsq" and self.policy.value_net_arch:
             raise ValueError("critic='lstsq' needs a linear baseline: policy_kwargs=dict(value_net_arch=[]) or LinearPolicy")
 

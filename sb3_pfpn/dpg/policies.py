@@ -2,11 +2,12 @@
 
 ``MlpPolicy``: neural actor ``mu_theta(s)`` (MLP on the features), by default bounded to the
 action Box by a scaled tanh, and an MLP baseline V^v.
-``LinearPolicy``: ``mu_theta(s) = theta^T phi(s)`` and ``V^v(s) = v^T phi(s) + b`` on fixed
-features (e.g. :class:`~sb3_pfpn.common.features.TileCoding`), as in the paper (unbounded; the
-environment caps the actions). ``LinearPolicy`` with ``bounded_actor=True`` squashes the linear
-output into the Box (``low + (tanh(theta^T phi) + 1) / 2 (high - low)``), a deviation that keeps
-``mu(s)`` where the stored (capped) actions are.
+``LinearPolicy``: a linear actor and baseline ``V^v(s) = v^T phi(s) + b`` on fixed features
+(e.g. :class:`~sb3_pfpn.common.features.TileCoding`), as in the paper, with the defaults that
+learn: features chosen from the observation space, the output squashed into the Box
+(``low + (tanh(theta^T phi) + 1) / 2 (high - low)``, a deviation that keeps ``mu(s)`` where the
+stored, capped actions are) and no actor bias. ``bounded_actor=False, actor_bias=True`` is the
+paper's unbounded linear actor.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, Flatten
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from sb3_pfpn.common.features import resolve_features_extractor
+from sb3_pfpn.common.features import auto_features, resolve_features_extractor
 
 __all__ = ["BoxSquash", "DPGPolicy", "LinearPolicy", "MlpPolicy"]
 
@@ -109,8 +110,10 @@ class DPGPolicy(BasePolicy):
         ``theta_0 = 0``; ``LinearPolicy``'s default) instead of PyTorch's default initialisation
     :param features_extractor_class: features extractor (the actor and the baseline each get one): a
         class, or its name (``"TileCoding"``, ``"RBFFeatures"``, ``"FlattenExtractor"``, or a dotted
-        path) as zoo YAML must give it; see ``sb3_pfpn.common.features.resolve_features_extractor``
-    :param features_extractor_kwargs: its keyword arguments
+        path) as zoo YAML must give it; see ``sb3_pfpn.common.features.resolve_features_extractor``.
+        ``"auto"``: chosen from the observation space by :func:`~sb3_pfpn.common.features.auto_features`
+        (tile coding for small bounded boxes, the raw observation otherwise)
+    :param features_extractor_kwargs: its keyword arguments (with ``"auto"``: overriding the chosen ones)
     :param normalize_images: divide image observations by 255
     """
 
@@ -138,6 +141,9 @@ class DPGPolicy(BasePolicy):
             raise TypeError(
                 f"DPG needs a continuous 1-D spaces.Box action space (its actor is deterministic), got {action_space!r}"
             )
+        if isinstance(features_extractor_class, str) and features_extractor_class == "auto":
+            features_extractor_class, chosen = auto_features(observation_space)
+            features_extractor_kwargs = {**chosen, **(features_extractor_kwargs or {})}
         super().__init__(
             observation_space,
             action_space,
@@ -264,13 +270,22 @@ class MlpPolicy(DPGPolicy):
 
 
 class LinearPolicy(DPGPolicy):
-    """Linear actor ``theta^T phi(s)`` and linear baseline on fixed features, as in the paper.
+    """Linear actor and linear baseline on fixed features; its defaults are the settings that learn.
 
-    ``bounded_actor=True`` (default False, the paper's) squashes the actor's output into the
-    action Box with :class:`BoxSquash`; the Jacobian keeps its closed form. The weights start at 0
-    (``zero_init`` defaults to True here, the twin of ``sb3_pfpn.experiments.dpg_paper.learners``' learners): with
-    PyTorch's default initialisation the bounded puddle-world actor's random initial drift decided
-    the outcome (0 of 5 seeds reached the goal at 50k steps; from 0, seed 1 reached it by 10k).
+    ``mu_theta(s) = low + (tanh(theta^T phi(s)) + 1) / 2 (high - low)`` and ``V^v(s) = v^T phi(s) + b``.
+    Defaults (each a keyword argument; the paper's linear setting is
+    ``bounded_actor=False, actor_bias=True`` with the features of your choice):
+
+    - ``features_extractor_class="auto"``: tile coding (8 tilings of 6 tiles per dimension) on a
+      bounded box of at most 4 dimensions, the raw observation otherwise
+      (:func:`~sb3_pfpn.common.features.auto_features`);
+    - ``bounded_actor=True``: the output squashed into the action Box (a deviation: the paper's
+      linear actors are unbounded and the env caps the actions; unbounded, ``mu`` leaves the Box
+      while the stored actions are capped, and ``w`` drifts);
+    - ``actor_bias=False``: the paper writes the linear actor ``theta^T phi(s)``; a bias is on in
+      every state and follows the action gradient averaged over all states (on Pendulum-v1 it
+      saturated the actor at one bound);
+    - ``zero_init=True``: the weights start at 0 (linear methods' usual ``theta_0 = 0``).
 
     :param args: as :class:`DPGPolicy`
     :param kwargs: as :class:`DPGPolicy`; ``net_arch`` and ``value_net_arch`` are ``[]``
@@ -278,6 +293,9 @@ class LinearPolicy(DPGPolicy):
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         kwargs.setdefault("zero_init", True)
+        kwargs.setdefault("features_extractor_class", "auto")
+        kwargs.setdefault("bounded_actor", True)
+        kwargs.setdefault("actor_bias", False)
         for key in ("net_arch", "value_net_arch"):
             if kwargs.get(key):
                 raise ValueError(f"LinearPolicy is linear in the features: {key} must be [] (use MlpPolicy for hidden layers)")

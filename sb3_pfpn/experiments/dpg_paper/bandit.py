@@ -69,7 +69,8 @@ def make_copdac_b(m: int, seed: int, alpha: float, sigma: float = 1.0) -> tuple[
     model = DPG(
         "LinearPolicy",
         env,
-        policy_kwargs=dict(actor_bias=False),
+        # the paper's COPDAC-B: mu = theta on the raw (constant) state, unbounded, no bias
+        policy_kwargs=dict(actor_bias=False, bounded_actor=False, features_extractor_class="FlattenExtractor"),
         critic="lstsq",
         incremental=False,
         natural=True,

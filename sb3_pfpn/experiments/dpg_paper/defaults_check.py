@@ -113,6 +113,14 @@ def run_default(
     except DivergenceError as exc:
         error = str(exc)
     wall = time.perf_counter() - start
+    noise = model.action_noise
+    resolved = {
+        **{k: repr(getattr(model, k)) for k in ("alpha_theta", "alpha_w", "alpha_v", "normalize_critic_step", "natural")},
+        "action_noise": f"{type(noise).__name__}(sigma={getattr(noise, '_sigma', None)!r})",
+        "features": type(model.policy.actor.features_extractor).__name__,
+        "bounded_actor": model.policy.bounded_actor,
+        "actor_bias": model.policy.actor_bias,
+    }
     goal: list[bool] = []
     final = None
     if not error and eval_episodes > 0:
@@ -124,6 +132,7 @@ def run_default(
         "steps": steps,
         "policy": policy,
         "overrides": overrides,
+        "resolved": resolved,
         "max_episode_steps": max_episode_steps,
         "final_terminated": float(np.mean(goal)) if goal else None,
         "diverged": error is not None,
@@ -142,7 +151,8 @@ def summarize(records: list[dict[str, Any]]) -> list[str]:
     groups: dict[tuple[str, str, int, str], list[dict[str, Any]]] = {}
     for r in records:
         policy, overrides = r.get("policy", "MlpPolicy"), r.get("overrides") or {}
-        settings = "defaults" if policy == "MlpPolicy" and not overrides else policy
+        # records without "resolved" were made with the 0.2 defaults (Gaussian noise 0.1, the paper's critic steps)
+        settings = policy if overrides else f"{policy}, defaults" + ("" if "resolved" in r else " of 0.2")
         if overrides:
             settings += " " + ", ".join(f"{k}={v}" for k, v in sorted(overrides.items()))
         if r.get("max_episode_steps"):
