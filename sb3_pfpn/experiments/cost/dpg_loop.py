@@ -59,11 +59,14 @@ def run_ours(lean: bool, steps: int, warmup: int, seed: int) -> dict[str, Any]:
         alpha_w=0.5 / N_TILINGS,
         alpha_v=0.5 / N_TILINGS,
         gamma=0.99,
+        normalize_critic_step=False,  # the paper's update, as MushroomRL's
         action_noise=NormalActionNoise(np.zeros(1), 0.1 / half_range * np.ones(1)),  # std 0.1 torque, scaled units
         lean_loop=lean,
         seed=seed,
         device="cpu",
         policy_kwargs=dict(
+            bounded_actor=False,  # MushroomRL's linear actor: unbounded, no bias
+            actor_bias=False,
             features_extractor_class="TileCoding",
             features_extractor_kwargs=dict(n_tilings=N_TILINGS, n_tiles=N_TILES, normalize=False),
         ),
