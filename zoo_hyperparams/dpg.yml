@@ -26,9 +26,10 @@
 #   One difference from that script: the problem seed is the env's default 0 whatever the run
 #   seed (pass `--env-kwargs problem_seed:1` to change it). `LinearPolicy` starts at theta_0 = 0
 #   (its `zero_init` default since sb3-pfpn 0.2), as the script does.
-# - The MlpPolicy entries for Bullet tasks that were here (never run) are removed; the default
-#   `DPG("MlpPolicy", env)` is checked by `python -m sb3_pfpn.experiments.dpg_paper.defaults_check`
-#   (benchmarks/results/dpg_defaults/dpg_defaults.md): it does not diverge, it does not learn these tasks either.
+# - InvertedPendulumBulletEnv-v0: a linear actor with an MLP baseline, run on 5 seeds (below);
+#   LunarLanderContinuous-v3 has none (below, why). The default `DPG("MlpPolicy", env)` is checked by
+#   `python -m sb3_pfpn.experiments.dpg_paper.defaults_check` (benchmarks/results/dpg_defaults/dpg_defaults.md):
+#   it does not diverge, and it does not learn these tasks.
 
 # --- the paper's section 5.2: linear actor on tile coding -----------------------------------
 # Pendulum-v1: the actor bounded to the action box and without a bias (`bounded_actor=True,
@@ -88,6 +89,34 @@ sb3_pfpn/PuddleWorld-v0:
   policy_kwargs: "dict(features_extractor_class='TileCoding',
                        features_extractor_kwargs=dict(n_tilings=8, n_tiles=6),
                        bounded_actor=True, actor_bias=True)"
+
+# --- beyond the paper -------------------------------------------------------------------------
+# InvertedPendulumBulletEnv-v0: PyBullet's observation box is unbounded, so `LinearPolicy`'s
+# defaults put a linear actor *and a linear baseline* on the raw observation, and they do not
+# balance it (10.0, 8.4 at 50k). What does: the linear actor on the raw observation (`net_arch: []`,
+# bounded, no bias) with an MLP baseline ([64, 64]), Gaussian behaviour noise 0.3, alpha_theta 0.03,
+# alpha_w 0.3, alpha_v 0.1 with normalised critic steps (the DPG defaults' step). Found in a
+# one-seed exploration of 2026-12-22 (raw-observation linear baseline: 20-650, erratic; with the
+# MLP baseline: 87, 123, 270, 355, 522 at 10k-50k), then run on 5 seeds by
+# `python -m sb3_pfpn.experiments.dpg_paper.defaults_check --policy MlpPolicy --envs InvertedPendulumBulletEnv-v0
+# --steps 50000 --kwargs '{"alpha_theta": 0.03, "alpha_w": 0.3, "alpha_v": 0.1, "noise_std": 0.3,
+# "policy_kwargs": {"net_arch": [], "value_net_arch": [64, 64], "actor_bias": false}}'`
+# (benchmarks/results/dpg_defaults/dpg_defaults.md): IP_RESULTS.
+InvertedPendulumBulletEnv-v0:
+  n_timesteps: !!float 5e4
+  policy: 'MlpPolicy'
+  alpha_theta: 0.03
+  alpha_w: 0.3
+  alpha_v: 0.1
+  normalize_critic_step: true
+  gamma: 0.99
+  noise_type: 'normal'
+  noise_std: 0.3
+  policy_kwargs: "dict(net_arch=[], value_net_arch=[64, 64], actor_bias=False)"
+
+# LunarLanderContinuous-v3: no entry. Its 8-dimensional observation is not tiled by the defaults
+# (raw observation, linear baseline), the default MlpPolicy ended at -717 (5 seeds, 50k steps), and
+# no setting that lands was found and run here; an entry would be a guess.
 
 # --- the paper's section 5.1: COPDAC-B on the quadratic bandit ------------------------------
 sb3_pfpn/ContinuousBandit-v0: &bandit
