@@ -178,6 +178,8 @@ def test_defaults_check_labels_and_refuses_bad_kwargs(capsys: pytest.CaptureFixt
               "diverged": False, "final_return": -1.0}  # fmt: skip
     assert summarize([record])[-1].startswith("| dpg | LinearPolicy, defaults of 0.2 | Pendulum-v1 |")
     record["overrides"] = {"alpha_theta": "0.1"}
+    assert summarize([record])[-1].startswith("| dpg | LinearPolicy alpha_theta=0.1 (the rest: 0.2 defaults) | Pendulum-v1 |")
+    record["resolved"] = {}
     assert summarize([record])[-1].startswith("| dpg | LinearPolicy alpha_theta=0.1 | Pendulum-v1 |")
     for bad in ("{gamma: 1}", "[1, 2]"):
         with pytest.raises(SystemExit):

@@ -93,7 +93,7 @@ sb3_pfpn/PuddleWorld-v0:
 # --- beyond the paper -------------------------------------------------------------------------
 # InvertedPendulumBulletEnv-v0: PyBullet's observation box is unbounded, so `LinearPolicy`'s
 # defaults put a linear actor *and a linear baseline* on the raw observation, and they do not
-# balance it (10.0, 8.4 at 50k). What does: the linear actor on the raw observation (`net_arch: []`,
+# balance it (8.4-10.0 on 5 seeds at 50k). What does: the linear actor on the raw observation (`net_arch: []`,
 # bounded, no bias) with an MLP baseline ([64, 64]), Gaussian behaviour noise 0.3, alpha_theta 0.03,
 # alpha_w 0.3, alpha_v 0.1 with normalised critic steps (the DPG defaults' step). Found in a
 # one-seed exploration of 2026-12-22 (raw-observation linear baseline: 20-650, erratic; with the

@@ -87,8 +87,9 @@ def _warn_neural_actor(policy: DPGPolicy) -> None:
     warnings.warn(
         "DPG with a neural actor (MlpPolicy) and the compatible critic did not learn Pendulum-v1, "
         "InvertedPendulumBulletEnv-v0, MountainCarContinuous-v0 or LunarLanderContinuous-v3 in the package's "
-        "measurements (docs: DPG, 'Defaults'); DPG('LinearPolicy', env) with its defaults does learn the first three. "
-        "For a neural deterministic actor at a fixed step budget, SB3's TD3 is the better tool.",
+        "measurements (docs: DPG, 'Defaults that learn'). DPG('LinearPolicy', env) with its defaults learns "
+        "Pendulum-v1 and MountainCarContinuous-v0; zoo_hyperparams/dpg.yml has a linear actor with an MLP baseline "
+        "that balances InvertedPendulumBulletEnv-v0. For a neural deterministic actor, SB3's TD3 is the better tool.",
         UserWarning,
         stacklevel=3,
     )

@@ -120,11 +120,16 @@ def summarize(records: list[dict[str, Any]]) -> list[str]:
         "| loop | env | runs | env steps/s, median [min, max] | ours / MushroomRL |",
         "|---|---|---|---|---|",
     ]
+    ours_v = next(
+        (f"sb3_pfpn {r.get('version', '?')} (SB3 {r.get('sb3', '?')})" for r in records if r["library"] == "sb3_pfpn"),
+        "sb3_pfpn",
+    )
+    theirs_v = next((f"MushroomRL {r.get('version', '?')}" for r in records if r["library"] == "mushroom_rl"), "MushroomRL")
     names = {
-        "sb3_pfpn-lean": ("sb3_pfpn `DPG.learn`, lean loop (default)", "port"),
-        "sb3_pfpn-generic": ("sb3_pfpn `DPG.learn`, SB3's generic loop (`lean_loop=False`)", "port"),
-        "mushroom_rl-port": ("MushroomRL `Core.learn`, `COPDAC_Q`", "port"),
-        "mushroom_rl-own": ("MushroomRL `Core.learn`, `COPDAC_Q`, its own `InvertedPendulum` (odeint)", "own"),
+        "sb3_pfpn-lean": (f"{ours_v} `DPG.learn`, lean loop (default)", "port"),
+        "sb3_pfpn-generic": (f"{ours_v} `DPG.learn`, SB3's generic loop (`lean_loop=False`)", "port"),
+        "mushroom_rl-port": (f"{theirs_v} `Core.learn`, `COPDAC_Q`", "port"),
+        "mushroom_rl-own": (f"{theirs_v} `Core.learn`, `COPDAC_Q`, its own `InvertedPendulum` (odeint)", "own"),
     }
     for key, (label, env) in names.items():
         if key not in by:
@@ -156,7 +161,7 @@ def main(argv: list[str] | None = None) -> None:
         return
     out = Path(args.out)
     if args.report:
-        print("\n".join(summarize(json.loads(out.read_text())["records"])))
+        print(_write_markdown(out, json.loads(out.read_text())))
         return
     from sb3_pfpn.benchmark.run import machine_info
 
@@ -176,15 +181,20 @@ def main(argv: list[str] | None = None) -> None:
     }
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
-    table = "\n".join(summarize(records))
+    print(f"load average before {load_before}, after {result['load_average_after']}")
+    print(_write_markdown(out, result))
+
+
+def _write_markdown(out: Path, result: dict[str, Any]) -> str:
+    """Write ``out`` with suffix ``.md``: the command, the machine, the load average and the table; return the table."""
+    table = "\n".join(summarize(result["records"]))
+    before, after = result["load_average_before"], result["load_average_after"]
     out.with_suffix(".md").write_text(
         f"- command: `{result['command']}`\n- machine: {result['machine'].get('cpu_model', '?')}, "
-        f"{result['machine'].get('date', '?')}; load average before {load_before[0]:.2f}, after "
-        f"{result['load_average_after'][0]:.2f}\n\n{table}\n",
+        f"{result['machine'].get('date', '?')}; load average before {before[0]:.2f}, after {after[0]:.2f}\n\n{table}\n",
         encoding="utf-8",
     )
-    print(f"load average before {load_before}, after {result['load_average_after']}")
-    print(table)
+    return table
 
 
 if __name__ == "__main__":

@@ -151,10 +151,16 @@ def summarize(records: list[dict[str, Any]]) -> list[str]:
     groups: dict[tuple[str, str, int, str], list[dict[str, Any]]] = {}
     for r in records:
         policy, overrides = r.get("policy", "MlpPolicy"), r.get("overrides") or {}
-        # records without "resolved" were made with the 0.2 defaults (Gaussian noise 0.1, the paper's critic steps)
-        settings = policy if overrides else f"{policy}, defaults" + ("" if "resolved" in r else " of 0.2")
-        if overrides:
-            settings += " " + ", ".join(f"{k}={v}" for k, v in sorted(overrides.items()))
+        # records without "resolved" were made with the 0.2 defaults (Gaussian noise 0.1, the paper's critic
+        # steps, LinearPolicy unbounded with a bias on the raw observation)
+        old = "resolved" not in r
+        if r.get("algo") == "td3":
+            settings = "SB3's defaults"
+        elif overrides:
+            settings = f"{policy} " + ", ".join(f"{k}={v}" for k, v in sorted(overrides.items()))
+            settings += " (the rest: 0.2 defaults)" if old else ""
+        else:
+            settings = f"{policy}, defaults" + (" of 0.2" if old else "")
         if r.get("max_episode_steps"):
             settings += f" (episodes cut at {r['max_episode_steps']} steps)"
         groups.setdefault((r.get("algo", "dpg"), r["env"], r["steps"], settings), []).append(r)
