@@ -101,7 +101,8 @@ sb3_pfpn/PuddleWorld-v0:
 # `python -m sb3_pfpn.experiments.dpg_paper.defaults_check --policy MlpPolicy --envs InvertedPendulumBulletEnv-v0
 # --steps 50000 --kwargs '{"alpha_theta": 0.03, "alpha_w": 0.3, "alpha_v": 0.1, "noise_std": 0.3,
 # "policy_kwargs": {"net_arch": [], "value_net_arch": [64, 64], "actor_bias": false}}'`
-# (benchmarks/results/dpg_defaults/dpg_defaults.md): IP_RESULTS.
+# (benchmarks/results/dpg_defaults/dpg_defaults.md): 468, 1000, 893, 132, 868 on seeds 0-4 (mean 672;
+# 500 or more on 3 of 5, the episode's 1000 on one).
 InvertedPendulumBulletEnv-v0:
   n_timesteps: !!float 5e4
   policy: 'MlpPolicy'
