@@ -70,6 +70,7 @@ ACTION_DIMS = {
     "AntBulletEnv-v0": 8,
     "ReacherBulletEnv-v0": 2,
     "InvertedDoublePendulumBulletEnv-v0": 1,
+    "InvertedPendulumBulletEnv-v0": 1,
     "HumanoidBulletEnv-v0": 17,
     "Pendulum-v1": 1,
     "MountainCarContinuous-v0": 1,
@@ -352,7 +353,7 @@ def test_dpg_takes_the_extractor_by_name_and_saves(tmp_path: Path) -> None:
     by_class = DPG("LinearPolicy", "Pendulum-v1", policy_kwargs=dict(features_extractor_class=TileCoding, **features), seed=3)
     extractor = by_name.policy.actor.features_extractor
     assert type(extractor) is TileCoding and extractor.features_dim == 4 * 5**3
-    assert by_name.policy.n_actor_params == by_class.policy.n_actor_params == 4 * 5**3 + 1
+    assert by_name.policy.n_actor_params == by_class.policy.n_actor_params == 4 * 5**3  # LinearPolicy: no actor bias
     obs = np.stack([by_name.observation_space.sample() for _ in range(8)])
     np.testing.assert_array_equal(by_name.predict(obs)[0], by_class.predict(obs)[0])
 
