@@ -139,6 +139,7 @@ def _restore_budget_patches() -> None:
     from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
     from sb3_pfpn.benchmark import grid
+    from sb3_pfpn.dpg.dpg import DPG
 
     gridfile = (
         importlib.import_module("sb3_pfpn.benchmark.gridfile")
@@ -149,6 +150,7 @@ def _restore_budget_patches() -> None:
     for owner, name in (
         (OnPolicyAlgorithm, "learn"),
         (OffPolicyAlgorithm, "learn"),
+        (DPG, "learn"),
         (evaluation, "evaluate_policy"),
         (callbacks, "evaluate_policy"),
         (Study, "optimize"),

@@ -93,6 +93,13 @@ def install(setattr_: Callable[[Any, str, Any], None] = setattr) -> None:
         for cls in (OnPolicyAlgorithm, OffPolicyAlgorithm):  # every algorithm's learn() ends in one of these
             if not getattr(cls.learn, "__docs_budget__", False):
                 setattr_(cls, "learn", _capped(cls.learn, "total_timesteps", 1, int(steps)))
+
+        def cap_dpg(module: Any) -> None:  # ... except DPG's lean incremental loop, which runs its own
+            cls = getattr(module, "DPG", None)
+            if cls is not None and not getattr(cls.learn, "__docs_budget__", False):
+                setattr_(cls, "learn", _capped(cls.learn, "total_timesteps", 1, int(steps)))
+
+        _after_import("sb3_pfpn.dpg.dpg", cap_dpg)
     episodes = os.environ.get("SB3_PFPN_DOCS_MAX_EPISODES")
     if episodes:
         from stable_baselines3.common import callbacks, evaluation
