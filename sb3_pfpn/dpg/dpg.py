@@ -91,7 +91,7 @@ def _warn_neural_actor(policy: DPGPolicy) -> None:
         "Pendulum-v1 and MountainCarContinuous-v0; zoo_hyperparams/dpg.yml has a linear actor with an MLP baseline "
         "that balances InvertedPendulumBulletEnv-v0. For a neural deterministic actor, SB3's TD3 is the better tool.",
         UserWarning,
-        stacklevel=3,
+        stacklevel=4,  # the user's DPG(...) line
     )
 
 
