@@ -150,7 +150,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, default=20_000, help="timed env steps per measurement")
     parser.add_argument("--warmup", type=int, default=1_000, help="untimed env steps before (same process)")
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--kinds", nargs="+", default=["ours-lean", "mushroom-port", "ours-generic", "mushroom-own"])
+    kinds = ["ours-lean", "mushroom-port", "ours-generic", "mushroom-own"]
+    parser.add_argument("--kinds", nargs="+", choices=kinds, default=kinds, help="loops to time, in this order per repeat")
     parser.add_argument("--out", default="benchmarks/results/dpg_loop/dpg_loop.json")
     parser.add_argument("--worker", choices=["ours-lean", "ours-generic"], help=argparse.SUPPRESS)
     parser.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
