@@ -32,6 +32,7 @@ from sb3_pfpn.export import (
     read_manifest,
     save_policy,
 )
+from sb3_pfpn.export.actor import ParticleDeterministic
 
 pytest.importorskip("onnxruntime", reason="the export extra is not installed")
 pytest.importorskip("safetensors", reason="the export extra is not installed")
@@ -51,10 +52,14 @@ class BoxEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
-        return self.observation_space.sample(), {}
+        return self._obs(), {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
-        return self.observation_space.sample(), float(-np.sum(np.square(action))), False, False, {}
+        return self._obs(), float(-np.sum(np.square(action))), False, False, {}
+
+    def _obs(self) -> np.ndarray:
+        # from the env's seeded generator: the space's own sample() is unseeded, so training would differ by run
+        return self.np_random.uniform(-2.0, 2.0, 5).astype(np.float32)
 
 
 def _model(algo: type[BaseAlgorithm], policy: str, env: Any = None) -> BaseAlgorithm:
@@ -71,6 +76,48 @@ def _observations(model: BaseAlgorithm, n: int = N_OBS) -> np.ndarray:
     space = model.observation_space
     space.seed(1)
     return np.stack([space.sample() for _ in range(n)]).astype(np.float32)
+
+
+#: Two particles whose logits lie this close are a tie: ONNX Runtime's and PyTorch's float32
+#: matmuls may order them differently, so either particle is the right "top" answer.
+TIE_GAP = 1e-4
+
+
+def _top_gaps(model: BaseAlgorithm, raw: np.ndarray, vec_normalize: VecNormalize | None) -> np.ndarray | None:
+    """The gap between the two largest logits per action dimension, ``(B, m)``; None for actors without particles."""
+    actor = deterministic_actor(model, vec_normalize=vec_normalize)
+    if not isinstance(actor.head, ParticleDeterministic) or actor.head.rule != "top":
+        return None
+    with th.no_grad():
+        x = actor.normalizer(th.as_tensor(raw).float())
+        logits = actor.head.logits_net(actor.latent(actor.features(x)))
+        logits = logits.view(len(raw), actor.head.action_dim, actor.head.n_particles)
+        top2 = th.topk(logits, 2, dim=-1).values
+    return (top2[..., 0] - top2[..., 1]).numpy()
+
+
+def assert_matches_predict(
+    model: BaseAlgorithm,
+    raw: np.ndarray,
+    actual: np.ndarray,
+    expected: np.ndarray,
+    vec_normalize: VecNormalize | None = None,
+) -> None:
+    """``actual`` equals ``predict``'s ``expected`` within TOL, except where the "top" rule meets a tie.
+
+    A mismatch is accepted only at an action dimension whose two largest logits are within
+    ``TIE_GAP`` (then it must be rare: under 1% of the entries); anywhere else it fails.
+    ``raw``: the observations as the exported actor takes them, ``(B, *obs_shape)``.
+    """
+    actual, expected = np.asarray(actual), np.asarray(expected)
+    assert actual.shape == expected.shape
+    off = np.abs(actual - expected).reshape(len(raw), -1) > TOL
+    if not off.any():
+        return
+    gaps = _top_gaps(model, raw, vec_normalize)
+    assert gaps is not None, f"{off.sum()} entries differ by more than {TOL} and the actor has no particle ties"
+    assert np.all(gaps[off] < TIE_GAP), f"entries differ by more than {TOL} where no logits tie: gaps {gaps[off]}"
+    assert off.mean() < 0.01, f"{off.sum()} of {off.size} entries sit on ties: too many to be chance"
 
 
 CASES = [
@@ -96,8 +143,8 @@ def test_onnx_and_torchscript_actors_equal_predict(algo: type[BaseAlgorithm], po
     assert expected.shape == (N_OBS, 3)
 
     onnx_file = export_onnx(model, tmp_path / "actor.onnx")
-    np.testing.assert_allclose(onnx_predict(onnx_file, obs), expected, atol=TOL, rtol=0)
-    np.testing.assert_allclose(onnx_predict(onnx_file, obs[0]), expected[0], atol=TOL, rtol=0)  # one observation
+    assert_matches_predict(model, obs, onnx_predict(onnx_file, obs), expected)
+    assert_matches_predict(model, obs[:1], onnx_predict(onnx_file, obs[0])[None], expected[:1])  # one observation
 
     ts_file = export_torchscript(model, tmp_path / "actor.pt")
     with th.no_grad():
@@ -139,9 +186,8 @@ def test_every_deterministic_rule_exports_exactly(
         env.training = False
     expected, _ = model.predict(obs, deterministic=True)
     venv = env if normalised else None
-    np.testing.assert_allclose(
-        onnx_predict(export_onnx(model, tmp_path / "a.onnx", vec_normalize=venv), raw), expected, atol=TOL, rtol=0
-    )
+    onnx_actions = onnx_predict(export_onnx(model, tmp_path / "a.onnx", vec_normalize=venv), raw)
+    assert_matches_predict(model, raw, onnx_actions, expected, vec_normalize=venv)
     with th.no_grad():
         scripted = th.jit.load(str(export_torchscript(model, tmp_path / "a.pt", vec_normalize=venv)))
         np.testing.assert_array_equal(scripted(th.as_tensor(obs if not normalised else raw)).numpy(), expected)
@@ -187,7 +233,7 @@ def test_vecnormalize_statistics_and_clipping_are_folded_in(tmp_path: Path) -> N
     raw = _observations(model) * 3.0  # outside the training range: exercises clip_obs
     expected, _ = model.predict(venv.normalize_obs(raw), deterministic=True)
     path = export_onnx(model, tmp_path / "n.onnx", vec_normalize=venv)
-    np.testing.assert_allclose(onnx_predict(path, raw), expected, atol=TOL, rtol=0)
+    assert_matches_predict(model, raw, onnx_predict(path, raw), expected, vec_normalize=venv)
     # without clipping the raw particle means come out; with it, they stay in the Box
     unclipped = deterministic_actor(model, vec_normalize=venv, clip_actions=False)(th.as_tensor(raw)).numpy()
     assert np.all(np.clip(unclipped, model.action_space.low, model.action_space.high) == expected)
@@ -200,7 +246,7 @@ def test_output_takes_the_action_space_shape(tmp_path: Path) -> None:
     assert expected.shape == (50, 2, 2)
     out = onnx_predict(export_onnx(model, tmp_path / "s.onnx"), obs)
     assert out.shape == (50, 2, 2)
-    np.testing.assert_allclose(out, expected, atol=TOL, rtol=0)
+    assert_matches_predict(model, obs, out, expected)
 
 
 @pytest.mark.parametrize(
