@@ -37,7 +37,8 @@ class WeightWindows(BaseCallback):
             return
         self.next += self.every
         head = self.head
-        total, n = head.weight_sum.clone(), head.acted_states  # type: ignore[attr-defined]
+        folded = head.statistics()  # type: ignore[attr-defined]
+        total, n = folded.weight_sum, folded.acted_states
         if self.last_sum is not None:
             mean = ((total - self.last_sum) / (n - self.last_n)).flatten().numpy()
             q = np.quantile(mean, [0, 0.05, 0.1, 0.25, 0.5])
@@ -45,7 +46,7 @@ class WeightWindows(BaseCallback):
             print(
                 f"{self.num_timesteps} window mean-weight quantiles min/5/10/25/50%: {np.round(q, 4)} "
                 f"frac<0.01: {(mean < 0.01).mean():.3f} frac<{threshold:g}: {(mean < threshold).mean():.3f} "
-                f"running-max min: {float(head.weight_max.min()):.3f}",  # type: ignore[attr-defined]
+                f"running-max min: {float(folded.weight_max.min()):.3f}",
                 flush=True,
             )
         self.last_sum, self.last_n = total, n

@@ -112,7 +112,7 @@ def test_deterministic_actor_forward_is_the_mixtures_straight_through_action(alg
         with head.tracking():
             actor(obs)
         assert head.acted_states == len(obs)
-        th.testing.assert_close(head.weight_max, actor.get_mixture(obs).weights.amax(dim=0))
+        th.testing.assert_close(head.statistics().weight_max, actor.get_mixture(obs).weights.amax(dim=0))
 
 
 def test_deterministic_actor_has_fixed_stds() -> None:

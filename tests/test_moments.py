@@ -49,6 +49,7 @@ def declare_weak_dead(head: ParticleHead) -> None:
     latent, _ = batch(-1)
     with th.no_grad(), head.tracking():
         head.observe(ParticleMixture(head(latent), head.loc, head.std))
+    head.flush_statistics()  # then write over the folded statistics
     with th.no_grad():
         head.weight_max.clamp_min_(0.5)
         for i, j in WEAK:

@@ -60,7 +60,7 @@ def test_statistics_find_exactly_the_dead_particles() -> None:
     head = make_head()
     assert not head.dead_mask().any()  # nothing is dead before any acted state
     act(head)
-    assert int(head.n_acted) == 256
+    assert head.statistics().acted_states == 256 == int(head.n_acted)
     assert sorted(map(tuple, th.nonzero(head.dead_mask()).tolist())) == sorted(DEAD)
 
 
@@ -191,6 +191,7 @@ def test_reference_target_rule_may_pick_dead_targets() -> None:
     head = make_head()
     head.resample_targets = "all"
     act(head)
+    head.flush_statistics()  # then write over the folded statistics
     with th.no_grad():
         head.weight_sum[0] = th.nn.functional.one_hot(th.tensor(4), N).float()  # only dead (0, 4) has mass
     w0, b0 = head.logits_net.weight.detach().clone(), head.logits_net.bias.detach().clone()
@@ -202,6 +203,7 @@ def test_reference_target_rule_may_pick_dead_targets() -> None:
     # with the default "live" rule the same statistics fall back to a uniform draw among live particles
     head2 = make_head()
     act(head2)
+    head2.flush_statistics()
     with th.no_grad():
         head2.weight_sum[0] = th.nn.functional.one_hot(th.tensor(4), N).float()
     w0 = head2.logits_net.weight.detach().clone()

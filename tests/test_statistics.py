@@ -26,7 +26,8 @@ def head_of(model: BaseAlgorithm) -> ParticleHead:
 
 
 def snapshot(head: ParticleHead) -> tuple[int, th.Tensor, th.Tensor, float]:
-    return head.acted_states, head.weight_max.clone(), head.weight_sum.clone(), float(head.n_acted)
+    folded = head.statistics()
+    return folded.acted_states, folded.weight_max, folded.weight_sum, float(head.n_acted)
 
 
 @pytest.mark.parametrize("algo", [PPO, SAC, TD3])
@@ -141,7 +142,7 @@ def test_action_spread_is_the_mixture_std_at_the_acted_states() -> None:
 def test_gradient_phase_folds_only_on_policy_heads(squashed: bool) -> None:
     """At ``train_freq=1`` a squashed (off-policy) head keeps acted states queued across gradient
     phases (a fold per step costs a dozen tensor ops); an unsquashed one folds once per rollout,
-    while its particles are still those the states were acted with. Reads see the same numbers."""
+    while its particles are still those the states were acted with. ``statistics()`` sees the same numbers."""
     head = ParticleHead(4, np.zeros((2, 3)), np.ones((2, 3)), squashed=squashed)
     logits = th.randn(5, 2, 3)
     with head.tracking():
@@ -149,7 +150,9 @@ def test_gradient_phase_folds_only_on_policy_heads(squashed: bool) -> None:
     head.mark_gradient_phase()
     assert head.queued_states == (5 if squashed else 0)
     assert head.resample_pending.item() == 1.0  # the buffer follows its Python mirror when read
-    th.testing.assert_close(head.weight_max, th.softmax(logits, -1).amax(0))  # reading folds the queue
+    if squashed:  # a plain attribute read has no side effect: the buffer lags and the queue stays
+        assert float(head.weight_max.sum()) == 0.0 and head.queued_states == 5
+    th.testing.assert_close(head.statistics().weight_max, th.softmax(logits, -1).amax(0))  # statistics() folds
     assert not head.queued_states and int(head.n_acted) == 5
     assert head.maybe_resample() is None and head.resample_pending.item() == 0.0
     head.mark_gradient_phase()

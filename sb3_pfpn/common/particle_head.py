@@ -36,7 +36,7 @@ from sb3_pfpn.common.resampling import (
     ResamplePlan,
     Resampling,
 )
-from sb3_pfpn.common.weight_statistics import NOT_COUNTED, WeightStatistics, called_from_collection
+from sb3_pfpn.common.weight_statistics import NOT_COUNTED, called_from_collection
 
 __all__ = [
     "ATANH_EPS",
@@ -207,13 +207,6 @@ class ParticleHead(Resampling):
             + (f"logits_bound={self.logits_bound}, " if self.logits_bound is not None else "")
             + resample
         )
-
-    def __getattr__(self, name: str) -> Any:
-        # Reading a statistics buffer folds the pending acted states first, so every reader
-        # (tests, plots, the resampling) sees the same numbers as with per-step updates.
-        if name in WeightStatistics._STAT_BUFFERS:
-            self.flush_statistics()
-        return super().__getattr__(name)
 
     def _apply(self, fn: Any, recurse: bool = True) -> ParticleHead:
         # the counters stay CPU float64 (see __init__): moved and cast with everything else, they

@@ -4,8 +4,10 @@
 acted states' weights are queued while collecting (:meth:`WeightStatistics.observe` and its
 variants, only inside :meth:`WeightStatistics.tracking`) and folded in one batched pass into the
 running max and sum per particle (``weight_max``, ``weight_sum``, ``(m, n)`` buffers), the acted-state
-counter and the logging accumulators; :meth:`WeightStatistics.dead_mask` reads them for the
-resampling, :meth:`WeightStatistics.pop_log_stats` for SB3's logger.
+counter and the logging accumulators. Every read folds the queue explicitly:
+:meth:`WeightStatistics.statistics` (a snapshot for callers), :meth:`WeightStatistics.dead_mask`
+(the resampling), :meth:`WeightStatistics.pop_log_stats` (SB3's logger) and ``state_dict``; the
+buffers read as plain attributes lag by the queued states (attribute reads have no side effects).
 :func:`called_from_collection` tells an acting step of ``collect_rollouts`` from any other call.
 """
 
@@ -15,14 +17,14 @@ import contextlib
 import sys
 from collections.abc import Iterator
 from types import FrameType
-from typing import Any
+from typing import Any, NamedTuple
 
 import torch as th
 from torch import nn
 
 from sb3_pfpn.common.mixture import ParticleMixture, softmax
 
-__all__ = ["NOT_COUNTED", "WeightStatistics", "called_from_collection"]
+__all__ = ["NOT_COUNTED", "WeightSnapshot", "WeightStatistics", "called_from_collection"]
 
 #: What an algorithm's ``collect_rollouts`` calls to act: off-policy ``_sample_action`` (then
 #: ``predict``), on-policy ``self.policy(obs)`` (``nn.Module.__call__``), RecurrentPPO ``policy.forward``.
@@ -39,6 +41,17 @@ NOT_COUNTED = (
     "from collect_rollouts itself, or count the states yourself (`with head.tracking(): ...` around the acting "
     "call, or head.observe_weights(weights)); pass resample=False if no resampling is wanted."
 )
+
+
+class WeightSnapshot(NamedTuple):
+    """The folded weight statistics at one moment (:meth:`WeightStatistics.statistics`)."""
+
+    #: Running max of each particle's weight over the acted states, ``(m, n)``.
+    weight_max: th.Tensor
+    #: Running sum of each particle's weight over the acted states, ``(m, n)``.
+    weight_sum: th.Tensor
+    #: Acted states counted since the last resampling (or reset).
+    acted_states: int
 
 
 class WeightStatistics(nn.Module):
@@ -61,10 +74,9 @@ class WeightStatistics(nn.Module):
     _flags: dict[str, bool]
     _count: dict[str, Any]
 
-    #: Buffers that pending acted states fold into; reading one first folds them (see :meth:`flush_statistics`).
-    _STAT_BUFFERS = frozenset(
-        {"weight_max", "weight_sum", "n_acted", "log_entropy_sum", "log_spread_sum", "log_top_sum", "log_states"}
-    )
+    #: Buffers that queued acted states fold into. Read directly, they lag by :attr:`queued_states`:
+    #: :meth:`statistics` (or :meth:`flush_statistics` first) gives the folded values.
+    STAT_BUFFERS = ("weight_max", "weight_sum", "n_acted", "log_entropy_sum", "log_spread_sum", "log_top_sum", "log_states")
     #: A state's dimension counts as collapsed onto one particle when its top weight exceeds this.
     TOP_WEIGHT_LEVEL = 0.9
     #: Queued acted states after which :meth:`observe` folds them anyway.
@@ -101,7 +113,8 @@ class WeightStatistics(nn.Module):
 
         The weights (already computed to act) are copied into a preallocated queue and folded
         into the statistics in one batched pass (:meth:`flush_statistics`) at the next gradient
-        phase (on-policy heads), a read of the statistics, or when the queue is full.
+        phase (on-policy heads), at :meth:`statistics`, :meth:`dead_mask`, :meth:`pop_log_stats`
+        or a ``state_dict``, or when the queue is full.
 
         :param mixture: the mixture the policy is about to act with, batch ``(B,)``
         """
@@ -164,6 +177,19 @@ class WeightStatistics(nn.Module):
             queue = th.empty((capacity, m, n), dtype=weights.dtype, device=weights.device)
         self.__dict__["_queue"] = queue
         return queue
+
+    def statistics(self) -> WeightSnapshot:
+        """The statistics with every queued acted state folded in (copies, on the head's device).
+
+        The one read of the statistics a caller needs: it folds the queue (:meth:`flush_statistics`)
+        and copies the buffers, so later acting does not change the snapshot.
+        """
+        self.flush_statistics()
+        return WeightSnapshot(
+            weight_max=self.weight_max.detach().clone(),
+            weight_sum=self.weight_sum.detach().clone(),
+            acted_states=self._count["acted"],
+        )
 
     @th.no_grad()
     def flush_statistics(self) -> None:
