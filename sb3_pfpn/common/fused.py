@@ -12,7 +12,8 @@ autograd formulas and with ``torch.autograd.gradcheck``), about half the time.
 Closed forms used (per action dimension ``i``; ``w = softmax(logits)``; ``z_k = (x - mu_k) / sigma_k``;
 ``r = softmax_k(log w_k - log sigma_k - z_k^2 / 2)``, the particles' responsibilities for ``x``):
 
-- ``log p(x) = logsumexp_k(logits_k - log sigma_k - z_k^2 / 2) - logsumexp_k(logits_k) - log(2 pi) / 2``;
+- ``log p(x) = logsumexp_k(logits_k - log sigma_k - z_k^2 / 2) - logsumexp_k(logits_k) - log(2 pi) / 2``
+  (written once, in :func:`particle_scores`, which every scoring pass calls);
   ``d/d logits_k = r_k - w_k``, ``d/d mu_k = r_k z_k / sigma_k``, ``d/d log sigma_k = r_k (z_k^2 - 1)``,
   ``d/dx = -sum_k r_k z_k / sigma_k``.
 - ``H(w) = -sum_k w_k log w_k``; ``d/d logits_k = -w_k (log w_k + H)`` (``mixture_log_prob_and_entropy``
@@ -36,6 +37,7 @@ __all__ = [
     "mixture_log_prob_and_entropy",
     "particle_major",
     "particle_major_noise",
+    "particle_scores",
     "squashed_mode",
     "squashed_sample_log_prob",
     "squashed_sample_log_prob_nograd",
@@ -51,17 +53,45 @@ _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 _LOG_2 = math.log(2.0)
 
 
-def _softmax_parts(x: th.Tensor, dim: int = -1) -> tuple[th.Tensor, th.Tensor]:
-    """``softmax(x)`` over ``dim`` (a new tensor) and ``logsumexp(x)`` with ``dim`` kept, from one ``exp``.
+def _softmax_parts(x: th.Tensor, dim: int = -1, inplace: bool = False, normalise: bool = True) -> tuple[th.Tensor, th.Tensor]:
+    """``softmax(x)`` over ``dim`` and ``logsumexp(x)`` with ``dim`` kept, from one ``exp``.
 
     Where every entry is ``-inf`` (a density whose particles all underflow) the logsumexp is
     ``-inf``, as torch's: the shift is floored at the lowest float, so it never subtracts ``-inf``
-    from ``-inf`` (a NaN).
+    from ``-inf`` (a NaN). ``inplace``: written into ``x`` (a tensor the caller owns);
+    ``normalise=False``: the first tensor is left ``exp(x - max)``, unnormalised (one division saved).
     """
     shift = x.amax(dim=dim, keepdim=True).clamp_min_(th.finfo(x.dtype).min)
-    e = (x - shift).exp_()
+    e = (x.sub_(shift) if inplace else x - shift).exp_()
     total = e.sum(dim=dim, keepdim=True)
-    return e.div_(total), total.log_().add_(shift)
+    return (e.div_(total) if normalise else e), total.log_().add_(shift)
+
+
+def particle_scores(
+    logits: th.Tensor, log_scale: th.Tensor, z: th.Tensor, dim: int = -1, responsibilities: bool = True
+) -> tuple[th.Tensor | None, th.Tensor]:
+    """The mixture's log-density, written once: every pass that scores a point calls this.
+
+    ``s_k = logits_k - log sigma_k - z_k^2 / 2`` is ``log(w_k N(x; mu_k, sigma_k))`` plus
+    ``logsumexp_k(logits_k) + log(2 pi) / 2``, so
+    ``log p(x) = logsumexp_k(s_k) - logsumexp_k(logits_k) - log(2 pi) / 2`` (with normalised
+    log-weights as ``logits`` the middle term is 0). Callers: :func:`mixture_log_prob_and_entropy`,
+    SAC's fused draw (:func:`squashed_sample_log_prob`), its no-gradient twin and the acting
+    score (``sb3_pfpn.common.mixture.scored_draw``).
+
+    :param logits: unnormalised log-weights, particles on ``dim``
+    :param log_scale: the particles' log-stds, broadcastable to ``logits``
+    :param z: the standardised point ``(x - mu_k) / sigma_k``, broadcastable to ``logits``
+    :param dim: the particle axis
+    :param responsibilities: also return ``r = softmax_k(s_k)`` (the particles' responsibilities
+        for ``x``, what every gradient of the density is made of); else None, one division saved
+    :return: ``r`` (or None) and ``logsumexp_k(s_k)`` with ``dim`` kept
+    """
+    base = logits - log_scale
+    # in place where z adds no batch axes (the fused passes); a sample batch of points broadcasts
+    scores = base.addcmul_(z, z, value=-0.5) if z.shape == base.shape else th.addcmul(base, z, z, value=-0.5)
+    r, lse = _softmax_parts(scores, dim, inplace=True, normalise=responsibilities)
+    return (r if responsibilities else None), lse
 
 
 def tanh_log_det_jacobian(x: th.Tensor) -> th.Tensor:
@@ -103,7 +133,7 @@ class _MixtureLogProbEntropy(th.autograd.Function):
         log_w = logits - lse
         entropy = (w * log_w).sum(dim=-1).neg_()
         z = (x.unsqueeze(-1) - loc) * (-log_scale).exp()
-        r, lse_joint = _softmax_parts(th.addcmul(logits - log_scale, z, z, value=-0.5))
+        r, lse_joint = particle_scores(logits, log_scale, z)
         ctx.save_for_backward(w, log_w, entropy, r, z, log_scale, loc)
         ctx.shapes = (logits.shape, x.shape)
         return (lse_joint - lse).squeeze(-1) - _HALF_LOG_2PI, entropy
@@ -387,13 +417,9 @@ class _SquashedSampleLogProb(th.autograd.Function):
         centred = f_all.sub_((e * f_all).sum(dim=0, keepdim=True).mul_(inv_total))  # f_k - sum_j y_j f_j
         # the density of the draw: log sum_k w_k N(x; mu_k, sigma_k) - log(1 - tanh(x)^2)
         z = (x - mu).mul_(inv_sigma)
-        r = th.addcmul(lt, z, z, value=-0.5).sub_(lsd)
-        r_top = r.amax(dim=0, keepdim=True).clamp_min_(th.finfo(r.dtype).min)  # -inf, not NaN, at underflow
-        r = r.sub_(r_top).exp_()
-        r_total = r.sum(dim=0, keepdim=True)
-        r.div_(r_total)  # responsibilities
+        r, lse_joint = particle_scores(lt, lsd, z, dim=0)  # r: the responsibilities
         w, lse = _softmax_parts(lt, dim=0)
-        log_p = r_total.log_().add_(r_top).sub_(lse).sub_(tanh_log_det_jacobian(x))
+        log_p = lse_joint.sub_(lse).sub_(tanh_log_det_jacobian(x))
         log_prob = log_p.sum(dim=1).view(-1).sub_(m * _HALF_LOG_2PI)
         ctx.save_for_backward(e, inv_total, centred, k, sigma_eps_k, action, r, w, z, inv_sigma)
         ctx.temperature = temperature
@@ -504,7 +530,7 @@ def squashed_sample_log_prob_nograd_pm(
     k = (cdf < u.t().mul(total)).sum(dim=0, keepdim=True).clamp_max_(n - 1)
     x = (eps.t().unsqueeze(0) * lsd.exp().expand(lt.shape).gather(0, k)).add_(mu.expand(lt.shape).gather(0, k))
     z = (x - mu).mul_((-lsd).exp())
-    _, lse_joint = _softmax_parts(th.addcmul(lt - lsd, z, z, value=-0.5), dim=0)
+    _, lse_joint = particle_scores(lt, lsd, z, dim=0, responsibilities=False)
     log_p = lse_joint.sub_(total.log().add_(l_top)).sub_(tanh_log_det_jacobian(x))
     return x.tanh().squeeze(0).t(), log_p.sum(dim=1).view(-1) - m * _HALF_LOG_2PI
 

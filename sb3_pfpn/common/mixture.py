@@ -105,14 +105,11 @@ def _log_density_nograd(
     log_weights: th.Tensor, loc: th.Tensor, scale: th.Tensor, log_scale: th.Tensor, x: th.Tensor
 ) -> th.Tensor:
     """Per-dimension log-density of the unsquashed mixture at ``x`` ``(*batch, m, 1)`` -> ``(*batch, m)`` (no gradient)."""
-    # log w + log N(x; mu, sigma) = log w - log sigma - z^2 / 2 - log(2 pi) / 2
     z = (x - loc.detach()) / scale.detach()
-    joint = th.addcmul(log_weights.detach() - log_scale.detach(), z, z, value=-0.5)
-    # logsumexp written out: torch's kernel guards infinities with a dozen extra small ops (the
-    # joint is finite here), which costs more than the rest of the score at acting batch sizes
-    # (the shift floored at the lowest float: where every particle underflows the result is -inf, not NaN)
-    shift = joint.amax(dim=-1, keepdim=True).clamp_min_(th.finfo(joint.dtype).min)
-    return (joint - shift).exp_().sum(dim=-1).log_().add_(shift.squeeze(-1) - _HALF_LOG_2PI)
+    # the fused passes' density (normalised log-weights: no logsumexp of them to subtract); its
+    # logsumexp is written out, not torch's, whose guards cost more than the score at acting batch sizes
+    _, lse = fused.particle_scores(log_weights.detach(), log_scale.detach(), z, responsibilities=False)
+    return lse.squeeze(-1).sub_(_HALF_LOG_2PI)
 
 
 def scored_draw(
