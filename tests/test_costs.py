@@ -25,15 +25,10 @@ from sb3_pfpn.experiments.cost.scaling import (
 
 
 def load_profile_step() -> Any:
-    """``scripts/profile_step.py`` as a module (scripts are not a package)."""
-    import importlib.util
+    """The ``profile_step`` study (``python -m sb3_pfpn.experiments.cost profile_step``; ``scripts/profile_step.py``)."""
+    from sb3_pfpn.experiments.cost import profile_step
 
-    script = Path(__file__).resolve().parents[1] / "scripts" / "profile_step.py"
-    spec = importlib.util.spec_from_file_location("profile_step", script)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return profile_step
 
 
 def test_synthetic_env_is_valid() -> None:

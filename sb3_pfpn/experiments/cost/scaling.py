@@ -5,18 +5,29 @@
 ratio is that of the policies alone: the worst case a user can meet (on a real simulator the env
 step dilutes it). Every configuration runs in a fresh worker process (so its peak resident memory
 is its own) and the configurations are alternated over rounds, so slow drifts of the machine hit
-all of them alike. ``scripts/bench_scaling.py`` is the command line.
+all of them alike.
+
+Command line (:func:`main`; ``scripts/bench_scaling.py`` runs it too): writes ``<out>/scaling_ppo.json``
+(every run, machine, command) and ``<out>/scaling_ppo.md``. Example::
+
+    python -m sb3_pfpn.experiments.cost scaling --action-dims 6 17 30 --particles 10 35 100 200 --repeats 3
+
+Where a step's time goes: :mod:`.profile_step` and :mod:`.profile_sac_actor` (their command lines).
 """
 
 from __future__ import annotations
 
+import argparse
 import functools
+import json
 import multiprocessing as mp
 import os
 import resource
 import statistics
+import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -30,6 +41,7 @@ __all__ = [
     "BREAKDOWN_DEFAULTS",
     "CostConfig",
     "SyntheticEnv",
+    "main",
     "run_config",
     "sac_actor_call_times",
     "sac_step_breakdown",
@@ -535,3 +547,52 @@ def width_floor(
     out["width"] = out["widened"] - out["gaussian"]
     out["mixture"] = out[pfpn.name] - out["widened"]
     return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Parse the flags, run the table, write JSON and markdown."""
+    from sb3_pfpn.benchmark.run import machine_info
+
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--action-dims", nargs="+", type=int, default=[6, 17, 30])
+    parser.add_argument("--particles", nargs="+", type=int, default=[10, 35, 100, 200])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--timesteps", type=int, default=4096)
+    parser.add_argument("--warmup", type=int, default=2048)
+    parser.add_argument("--out-dir", default="benchmarks/results/cost")
+    args = parser.parse_args(argv)
+    runs, rows = scaling_table(args.action_dims, args.particles, args.repeats, args.timesteps, args.warmup)
+    info = machine_info()
+    info["command"] = "python " + " ".join(sys.argv)
+    out = Path(args.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scaling_ppo.json").write_text(
+        json.dumps({"machine": info, "settings": vars(args), "summary": rows, "runs": runs}, indent=1)
+    )
+    loads = [r["loadavg_1min"] for r in runs]
+    lines = [
+        "# PPO cost scaling: PFPN vs Gaussian by action dimensions m and particles n",
+        "",
+        f"- command: `{info['command']}`",
+        f"- date: {info['date']}; machine: {info['cpu_model']}, {info['cpu_count']} cores; torch.set_num_threads(1)",
+        f"- protocol: {args.repeats} alternated rounds, each run a fresh process: {args.warmup} untimed steps, then "
+        f"`learn({args.timesteps})` timed; PPO with the reference's Bullet settings, [256, 256] ReLU, one synthetic env "
+        "(random observations, step nearly free: the ratio is the policies' alone, a worst case)",
+        f"- 1-min load average after the runs: {min(loads):.2f}-{max(loads):.2f} (about 1 = this process alone)",
+        "",
+        "| m | config | m x n | steps/s median | PFPN/Gaussian (wall) | PFPN/Gaussian (CPU time) "
+        "| head parameters | peak RSS MiB |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        mn = "-" if r["n_particles"] is None else str(r["m"] * r["n_particles"])
+        lines.append(
+            f"| {r['m']} | {r['config']} | {mn} | {r['median_steps_per_s']:.0f} | {r['ratio_wall']:.2f} "
+            f"| {r['ratio_cpu']:.2f} | {r['head_params']} | {r['peak_rss_mib']:.0f} |"
+        )
+    (out / "scaling_ppo.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
