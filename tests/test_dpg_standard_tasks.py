@@ -1,20 +1,16 @@
-"""``scripts/dpg_standard_tasks.py`` (section 5.2 protocol): both phases, skipping finished jobs, the selection rule."""
+"""The ``standard_tasks`` study (section 5.2 protocol): both phases, skipping finished jobs, the selection rule."""
 
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
 
 from sb3_pfpn.benchmark.run import load_records
+from sb3_pfpn.experiments.dpg_paper import standard_tasks as tasks
 from sb3_pfpn.experiments.dpg_paper.standard_tasks import best_config, summary_rows
-
-SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
-sys.path.insert(0, str(SCRIPTS))
-import dpg_standard_tasks as tasks  # noqa: E402
 
 ENV = "sb3_pfpn/PuddleWorld-v0"
 
