@@ -265,8 +265,10 @@ def test_bad_input_gets_clear_errors() -> None:
         TileCoding(spaces.Box(-1.0, 1.0, (2,)), low=[0.0, 0.0, 0.0], high=1.0)
     with pytest.raises(ValueError, match="linear baseline"):
         DPG("MlpPolicy", "Pendulum-v1", critic="lstsq", incremental=False, batch_size=64)
-    with pytest.raises(ValueError, match="LinearPolicy is linear"):
+    with pytest.raises(ValueError, match="LinearPolicy's actor is linear"):
         DPG("LinearPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[8]))
+    with pytest.raises(ValueError, match="value_net_arch must be 'auto' or a list"):
+        DPG("LinearPolicy", "Pendulum-v1", policy_kwargs=dict(value_net_arch="mlp"))
 
 
 def test_least_squares_critic_is_deterministic() -> None:

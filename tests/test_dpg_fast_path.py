@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 import torch as th
 from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.torch_layers import FlattenExtractor
 
 import sb3_pfpn  # noqa: F401  (registers the envs)
 from sb3_pfpn import DPG, TileCoding
 from sb3_pfpn.dpg import DivergenceError
+from sb3_pfpn.dpg.incremental import LinearKernel
 from sb3_pfpn.dpg.policies import DPGPolicy
 
 
@@ -166,8 +168,29 @@ def test_linear_policy_starts_at_zero_and_mlp_policy_does_not() -> None:
 
 def test_zero_init_refuses_hidden_layers() -> None:
     """All-zero hidden layers stay symmetric and never learn: a clear error, not a silent dead network."""
-    with pytest.raises(ValueError, match=r"zero_init=True .* linear networks only"):
+    with pytest.raises(ValueError, match=r"zero_init=True .* linear actor only"):
         DPG("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(zero_init=True))
+
+
+def test_linear_policy_baseline_follows_its_features() -> None:
+    """``value_net_arch="auto"``: linear on tile codes (the NumPy kernel applies), an MLP on the raw
+    observation (PyBullet's unbounded box), started at PyTorch's init while the actor starts at 0;
+    an explicit list or ``[]`` is taken as given."""
+    import pybullet_envs_gymnasium  # noqa: F401  (registers the Bullet envs)
+
+    tiled = DPG("LinearPolicy", "Pendulum-v1", seed=0)
+    assert tiled.policy.value_net_arch == [] and LinearKernel.applies(tiled)
+    raw = DPG("LinearPolicy", "InvertedPendulumBulletEnv-v0", seed=0)
+    policy = raw.policy
+    assert policy.features_extractor_class is FlattenExtractor and policy.value_net_arch == [64, 64]
+    assert all(not p.any() for p in policy.actor.parameters())
+    assert any(p.abs().sum() > 0 for p in policy.value_net.parameters())
+    assert not LinearKernel.applies(raw)
+    assert policy._get_constructor_parameters()["value_net_arch"] == [64, 64]  # saved as resolved
+    linear = DPG("LinearPolicy", "InvertedPendulumBulletEnv-v0", policy_kwargs=dict(value_net_arch=[]), seed=0)
+    assert linear.policy.value_net_arch == [] and all(not p.any() for p in linear.policy.value_net.parameters())
+    tiles_mlp = DPG("LinearPolicy", "Pendulum-v1", policy_kwargs=dict(value_net_arch=[16]), seed=0)
+    assert tiles_mlp.policy.value_net_arch == [16]
 
 
 def test_defaults_check_labels_and_refuses_bad_kwargs(capsys: pytest.CaptureFixture[str]) -> None:

@@ -25,7 +25,7 @@ from torch import nn
 
 from sb3_pfpn.common.features import auto_features, resolve_features_extractor
 
-__all__ = ["BoxSquash", "DPGPolicy", "LinearPolicy", "MlpPolicy"]
+__all__ = ["BoxSquash", "DPGPolicy", "LinearPolicy", "MlpPolicy", "auto_value_net_arch"]
 
 
 class BoxSquash(nn.Module):
@@ -106,8 +106,9 @@ class DPGPolicy(BasePolicy):
     :param actor_bias: give the actor's output layer a bias
     :param bounded_actor: end the actor with :class:`BoxSquash`, so ``mu(s)`` stays inside the action
         Box (the paper's octopus actor has sigmoid outputs; its linear actors are unbounded)
-    :param zero_init: start the actor's and the baseline's weights at 0 (linear methods' usual
-        ``theta_0 = 0``; ``LinearPolicy``'s default) instead of PyTorch's default initialisation
+    :param zero_init: start the linear actor's weights at 0, and the baseline's when it is linear too
+        (linear methods' usual ``theta_0 = 0``; ``LinearPolicy``'s default) instead of PyTorch's
+        default initialisation (needs ``net_arch=[]``; an MLP baseline keeps PyTorch's)
     :param features_extractor_class: features extractor (the actor and the baseline each get one): a
         class, or its name (``"TileCoding"``, ``"RBFFeatures"``, ``"FlattenExtractor"``, or a dotted
         path) as zoo YAML must give it; see ``sb3_pfpn.common.features.resolve_features_extractor``.
@@ -156,11 +157,10 @@ class DPGPolicy(BasePolicy):
         self.value_net_arch = [64, 64] if value_net_arch is None else list(value_net_arch)
         self.activation_fn, self.actor_bias, self.bounded_actor = activation_fn, actor_bias, bounded_actor
         self.zero_init = zero_init
-        if zero_init and (self.net_arch or self.value_net_arch):
+        if zero_init and self.net_arch:
             raise ValueError(
-                "zero_init=True starts every weight at 0, which leaves hidden layers symmetric (they never learn): "
-                f"use it with linear networks only (net_arch=[] and value_net_arch=[], got {self.net_arch} and "
-                f"{self.value_net_arch}), e.g. LinearPolicy"
+                "zero_init=True starts the actor's weights at 0, which leaves hidden layers symmetric (they never "
+                f"learn): use it with a linear actor only (net_arch=[], got {self.net_arch}), e.g. LinearPolicy"
             )
         m = get_action_dim(action_space)
         actor_fe = self.make_features_extractor()
@@ -184,9 +184,10 @@ class DPGPolicy(BasePolicy):
             normalize_images,
         )
         self.features_extractor = actor_fe  # SB3's BaseModel attribute
-        if zero_init:
+        if zero_init:  # the linear networks; an MLP baseline keeps PyTorch's initialisation
+            zeroed = [*self.actor.head.parameters(), *([] if self.value_net_arch else self.value_net.head.parameters())]
             with th.no_grad():
-                for p in [*self.actor.head.parameters(), *self.value_net.head.parameters()]:
+                for p in zeroed:
                     p.zero_()
         n = sum(p.numel() for p in self.actor.parameters())
         self.register_buffer("w", th.zeros(n))
@@ -270,15 +271,24 @@ class MlpPolicy(DPGPolicy):
 
 
 class LinearPolicy(DPGPolicy):
-    """Linear actor and linear baseline on fixed features; its defaults are the settings that learn.
+    """Linear actor on fixed features, with a baseline chosen for them; its defaults are the settings that learn.
 
-    ``mu_theta(s) = low + (tanh(theta^T phi(s)) + 1) / 2 (high - low)`` and ``V^v(s) = v^T phi(s) + b``.
-    Defaults (each a keyword argument; the paper's linear setting is
-    ``bounded_actor=False, actor_bias=True`` with the features of your choice):
+    ``mu_theta(s) = low + (tanh(theta^T phi(s)) + 1) / 2 (high - low)``; the baseline is
+    ``V^v(s) = v^T phi(s) + b`` on tile codes (or any features you name) and an MLP on the raw
+    observation (``value_net_arch="auto"``). Defaults (each a keyword argument; the paper's linear
+    setting is ``bounded_actor=False, actor_bias=True, value_net_arch=[]`` with the features of
+    your choice):
 
     - ``features_extractor_class="auto"``: tile coding (8 tilings of 6 tiles per dimension) on a
       bounded box of at most 4 dimensions, the raw observation otherwise
       (:func:`~sb3_pfpn.common.features.auto_features`);
+    - ``value_net_arch="auto"``: ``[]`` (linear) unless the automatic features are the raw
+      observation, then ``[64, 64]`` (:func:`auto_value_net_arch`; features you name keep the
+      linear baseline). A deviation: the
+      paper's baselines are linear in the features. The compatibility conditions constrain the
+      advantage part ``phi(s, a)^T w`` only, so any baseline leaves the actor's gradient unbiased;
+      a baseline linear in raw PyBullet observations cannot represent their value (on
+      InvertedPendulumBulletEnv-v0 it did not balance the pole);
     - ``bounded_actor=True``: the output squashed into the action Box (a deviation: the paper's
       linear actors are unbounded and the env caps the actions; unbounded, ``mu`` leaves the Box
       while the stored actions are capped, and ``w`` drifts);
@@ -288,7 +298,8 @@ class LinearPolicy(DPGPolicy):
     - ``zero_init=True``: the weights start at 0 (linear methods' usual ``theta_0 = 0``).
 
     :param args: as :class:`DPGPolicy`
-    :param kwargs: as :class:`DPGPolicy`; ``net_arch`` and ``value_net_arch`` are ``[]``
+    :param kwargs: as :class:`DPGPolicy`; ``net_arch`` is ``[]``; ``value_net_arch`` is ``"auto"``
+        (above), ``[]`` or a list of hidden layers
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
@@ -296,8 +307,34 @@ class LinearPolicy(DPGPolicy):
         kwargs.setdefault("features_extractor_class", "auto")
         kwargs.setdefault("bounded_actor", True)
         kwargs.setdefault("actor_bias", False)
-        for key in ("net_arch", "value_net_arch"):
-            if kwargs.get(key):
-                raise ValueError(f"LinearPolicy is linear in the features: {key} must be [] (use MlpPolicy for hidden layers)")
-            kwargs[key] = []
+        if kwargs.get("net_arch"):
+            raise ValueError(
+                "LinearPolicy's actor is linear in the features: net_arch must be [] (use MlpPolicy for hidden layers)"
+            )
+        kwargs["net_arch"] = []
+        value_net_arch = kwargs.get("value_net_arch", "auto")
+        if isinstance(value_net_arch, str):
+            if value_net_arch != "auto":
+                raise ValueError(f"value_net_arch must be 'auto' or a list of layer sizes, got {value_net_arch!r}")
+            observation_space = kwargs["observation_space"] if "observation_space" in kwargs else args[0]
+            value_net_arch = auto_value_net_arch(kwargs["features_extractor_class"], observation_space)
+        kwargs["value_net_arch"] = list(value_net_arch)
         super().__init__(*args, **kwargs)
+
+
+def auto_value_net_arch(
+    features_extractor_class: type[BaseFeaturesExtractor] | str, observation_space: spaces.Space
+) -> list[int]:
+    """``LinearPolicy``'s ``value_net_arch="auto"``: ``[64, 64]`` where the automatic features are the raw observation.
+
+    Features named by the caller (any class or name, ``FlattenExtractor`` included: the paper's
+    bandit and linear settings) keep the linear baseline ``[]``; so do the automatic tile codes.
+
+    :param features_extractor_class: the policy's ``features_extractor_class`` as given
+    :param observation_space: the policy's observation space
+    :return: hidden layers of the baseline
+    """
+    if isinstance(features_extractor_class, str) and features_extractor_class == "auto":
+        chosen, _ = auto_features(observation_space)
+        return [64, 64] if chosen is FlattenExtractor else []
+    return []
