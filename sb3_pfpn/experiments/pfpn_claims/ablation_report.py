@@ -1,7 +1,7 @@
 """The PFPN ablation's report: deterministic vs stochastic returns and the PPO training diagnostics.
 
-Reads runner records made with ``eval_stochastic=True`` (``scripts/run_ablation.py
---eval-stochastic``), which also keep every update's training statistics (``train_stats``, see
+Reads runner records made with ``eval_stochastic=True`` (:mod:`.ablations` ``--eval-stochastic``), which
+also keep every update's training statistics (``train_stats``, see
 :class:`sb3_pfpn.benchmark.run.TrainStats`). Three pieces:
 
 - :func:`returns_table`: per (env, policy) the IQM across seeds, with 95% CIs, of the final and
@@ -11,20 +11,30 @@ Reads runner records made with ``eval_stochastic=True`` (``scripts/run_ablation.
   spread (the Gaussian's std; PFPN's median particle std and its weight entropy per action
   dimension, ``log n`` for uniform weights, and its mixture std at the visited states);
 - :func:`plot_diagnostics`: those quantities against steps, one figure per env.
+
+Command line (:func:`main`; ``scripts/ablation_report.py`` runs it too): writes ``<stem>.md`` (the
+runner's rliable table and curves, with both extra tables) and the PNGs next to the results.
+Example (the quick-tier ablation of docs/results.md)::
+
+    python -m sb3_pfpn.experiments.pfpn_claims ablation_report --results benchmarks/results/ablations/ablation_quick.jsonl
 """
 
 from __future__ import annotations
 
+import argparse
 import functools
+import shlex
+import sys
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from sb3_pfpn.benchmark.report import _fmt, _iqm_ci, display_label, save_figure
+from sb3_pfpn.benchmark.report import _fmt, _iqm_ci, display_label, plot_curves, save_figure, write_report
+from sb3_pfpn.benchmark.run import load_records
 
-__all__ = ["diagnostics_table", "plot_diagnostics", "returns_table"]
+__all__ = ["diagnostics_table", "main", "plot_diagnostics", "returns_table"]
 
 #: train_stats fields of the diagnostics, with their column titles.
 DIAGNOSTICS: tuple[tuple[str, str], ...] = (
@@ -168,3 +178,46 @@ def plot_diagnostics(records: list[dict[str, Any]], out_dir: str | Path, prefix:
         fig.suptitle(f"PPO on {env_id}: per-update statistics, median over seeds")
         written.append(save_figure(fig, Path(out_dir) / f"{prefix}_{env_id}.png"))
     return written
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Parse the flags and write ``<stem>.md`` (with both extra tables) and the PNGs next to the results."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--results", required=True, help="JSONL records of scripts/run_ablation.py --eval-stochastic")
+    parser.add_argument("--out-dir", default=None, help="folder for the tables and PNGs (default: next to --results)")
+    parser.add_argument(
+        "--at", type=int, nargs="+", default=[50_000, 150_000, 300_000], help="budgets of the diagnostics table"
+    )
+    parser.add_argument("--window", type=int, default=20_000, help="env steps of updates averaged at each budget")
+    parser.add_argument("--title", default="PFPN ablation", help="the table's title")
+    args = parser.parse_args(argv)
+    results = Path(args.results)
+    out = Path(args.out_dir) if args.out_dir else results.parent
+    records = load_records(results)
+    if not records:
+        raise SystemExit(f"{results} holds no records")
+    table = out / f"{results.stem}.md"
+    write_report(records, table, f"{args.title}: {results.stem}", shlex.join(["python", *sys.argv]))
+    plot_curves(records, out, prefix=results.stem)
+    plot_diagnostics(records, out, prefix=f"{results.stem}_diagnostics")
+    extra = [
+        "## Deterministic and stochastic evaluation",
+        "",
+        "IQM across seeds [95% bootstrap CI] of the last evaluation and of the time-averaged return, "
+        "the same eval env and episodes for both policies.",
+        "",
+        returns_table(records),
+        "## What PPO saw",
+        "",
+        f"Median over seeds of each quantity averaged over the updates of the {args.window // 1000}k steps up to "
+        "each budget (SB3's `train/*` values; weight entropy per action dimension is log(n) for uniform weights).",
+        "",
+        diagnostics_table(records, at=tuple(args.at), window=args.window),
+    ]
+    with table.open("a", encoding="utf-8") as f:
+        f.write("\n".join(extra))
+    print(table.read_text(encoding="utf-8"))
+
+
+if __name__ == "__main__":
+    main()

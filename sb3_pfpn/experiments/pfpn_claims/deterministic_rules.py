@@ -3,24 +3,38 @@
 PFPN's deterministic action is, as in the reference, the mean of the highest-weight particle
 (``deterministic_action="top"``): a coarse action while the particles are still wide and the
 weights flat. This module re-evaluates the final models a benchmark grid saved
-(``run_job(..., save_dir=...)``, ``scripts/run_ablation.py --save-dir``) under each rule and
+(``run_job(..., save_dir=...)``, :mod:`.ablations` ``--save-dir``) under each rule and
 under the stochastic policy, on the same eval seeds, so the rules are compared on the very same
 networks. Training does not depend on the rule.
 
-Usage (``scripts/deterministic_rules.py`` is the command line)::
+Usage::
 
     records = evaluate_saved_runs("runs/ablation_quick", episodes=10)
     print(rules_table(records))
+
+Command line (:func:`main`; ``scripts/deterministic_rules.py`` runs it too): evaluates the runs not yet
+in the results file, prints (and writes) the table. Example (the rule comparison of docs/results.md,
+on the quick-tier ablation's models)::
+
+    python -m sb3_pfpn.experiments.pfpn_claims deterministic_rules --save-dir runs/ablation_quick --episodes 10 \\
+        --results benchmarks/results/ablations/deterministic_rules.jsonl \\
+        --table benchmarks/results/ablations/deterministic_rules.md
 """
 
 from __future__ import annotations
 
+import argparse
+import datetime as dt
 import json
+import os
+import shlex
+import sys
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -31,7 +45,7 @@ from sb3_pfpn.benchmark.report import display_label
 from sb3_pfpn.benchmark.run import ALGO_CLASSES, _particle_head, check_env_id
 from sb3_pfpn.common.particle_head import DETERMINISTIC_ACTIONS
 
-__all__ = ["evaluate_run", "evaluate_saved_runs", "rules_table"]
+__all__ = ["evaluate_run", "evaluate_saved_runs", "main", "rules_table"]
 
 #: Seed offset of the evaluation env, as in the benchmark runner's evaluations (``seed + 10_000``).
 EVAL_SEED_OFFSET = 10_000
@@ -161,3 +175,31 @@ def rules_table(records: list[dict[str, Any]]) -> str:
                 cells.append("-")
         lines.append(f"| {env_id} | {label} | {len(rs)} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Parse the flags, evaluate the runs not yet in the results file, write the table."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--save-dir", required=True, help="the grid's --save-dir")
+    parser.add_argument("--episodes", type=int, default=10, help="episodes per rule and run")
+    parser.add_argument("--results", required=True, help="JSONL file (resumable)")
+    parser.add_argument("--table", default=None, help="write the markdown table here too")
+    parser.add_argument("--match", default="", help="only PFPN run folders whose name also contains this")
+    args = parser.parse_args(argv)
+    th.set_num_threads(1)
+    records = evaluate_saved_runs(args.save_dir, args.episodes, args.results, match=args.match)
+    table = rules_table(records)
+    print(table)
+    if args.table:
+        header = (
+            f"# Deterministic rules on saved PFPN runs\n\nCommand: `{shlex.join(['python', *sys.argv])}`, "
+            f"{dt.date.today().isoformat()}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}. "
+            f"{args.episodes} episodes per rule and run, eval env seeded `seed + 10000` for every rule. "
+            "`top`: the highest-weight particle's mean (reference); `mean`: the weight-averaged particle action; "
+            "`density`: the particle mean of highest mixture density.\n\n"
+        )
+        Path(args.table).write_text(header + table + "\n", encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()
