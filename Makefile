@@ -66,7 +66,7 @@ docs: $(STAMP)
 	SB3_PFPN_DOCS_OFFLINE=$(DOCS_OFFLINE) $(VENV)/bin/sphinx-build -W -b html docs docs/_build/html
 
 bench: $(STAMP)
-	$(PY) scripts/bench_throughput.py
+	$(PY) -m sb3_pfpn.experiments.cost throughput
 
 clean:
 	rm -rf $(VENV) docs/_build build dist *.egg-info

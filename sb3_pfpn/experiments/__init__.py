@@ -1,6 +1,8 @@
 """The lab: every paper reproduction and study behind the published results, above the library.
 
-One subpackage per study (their command lines are the thin scripts in ``scripts/`` and the
+One subpackage per group of studies, each study a module with ``main(argv)`` run as
+``python -m sb3_pfpn.experiments.<group> <study> [args...]`` (``python -m sb3_pfpn.experiments.<group> --help``
+lists them; the lab files in ``scripts/`` are shims kept for cited command lines; training grids are
 benchmark grids in ``benchmarks/grids/``):
 
 - :mod:`sb3_pfpn.experiments.pfpn_claims`: the PFPN paper's claims -- the multi-goal toy, the
