@@ -22,6 +22,7 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise, OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples, Schedule
 from torch.func import functional_call, jvp, vjp, vmap
 
@@ -33,9 +34,20 @@ __all__ = ["DPG", "DivergenceError"]
 
 SelfDPG = TypeVar("SelfDPG", bound="DPG")
 VARIANTS = ("copdac_q", "copdac_gq")
-#: ``sigma`` of the default behaviour noise, SB3's Ornstein-Uhlenbeck process in the scaled action space.
-DEFAULT_NOISE_STD = 0.5
+#: ``sigma`` and ``dt`` of the default behaviour noise, SB3's Ornstein-Uhlenbeck process (``theta = 0.15``)
+#: in the scaled action space: each step keeps ``1 - theta dt = 0.97`` of the last push, so pushes last
+#: about 33 steps, with a stationary std of ``sigma / sqrt(theta (2 - theta dt))``, about 0.55.
+DEFAULT_NOISE_STD = 0.3
+DEFAULT_NOISE_DT = 0.2
 CRITICS = ("td", "lstsq")
+#: The step sizes ``DPG`` takes where none are given (with the normalised critic step): a linear
+#: actor and baseline on tile codes, a neural actor, any policy but the one below.
+DEFAULT_STEP_SIZES: dict[str, float] = {"alpha_theta": 1e-2, "alpha_w": 1.0, "alpha_v": 1.0}
+#: ... and for a linear actor on the raw observation with an MLP baseline (``LinearPolicy``'s
+#: automatic choice on unbounded or larger boxes, e.g. PyBullet's): a larger actor step and smaller
+#: critic steps (the normalised step divides by ``1 + alpha_w |phi|^2 + alpha_v |grad_v V|^2``, and an
+#: MLP's gradient is much longer than a tile code's).
+RAW_OBSERVATION_STEP_SIZES: dict[str, float] = {"alpha_theta": 3e-2, "alpha_w": 0.3, "alpha_v": 0.1}
 
 
 def _schedule(value: float | Schedule) -> Schedule:
@@ -76,6 +88,20 @@ def _add_flat(params: list[th.Tensor], step: th.Tensor) -> None:
 
 
 _NEURAL_ACTOR_WARNED = False
+
+
+def default_step_sizes(policy: DPGPolicy) -> dict[str, float]:
+    """The step sizes ``DPG`` takes for ``policy`` where none are given.
+
+    :data:`RAW_OBSERVATION_STEP_SIZES` for a linear actor (bounded or not) on the raw observation
+    (``FlattenExtractor``) with an MLP baseline, :data:`DEFAULT_STEP_SIZES` otherwise.
+
+    :param policy: the built policy
+    :return: ``alpha_theta``, ``alpha_w`` and ``alpha_v``
+    """
+    actor = policy.actor
+    raw_linear = (actor.is_linear or actor.is_bounded_linear) and type(actor.features_extractor) is FlattenExtractor
+    return dict(RAW_OBSERVATION_STEP_SIZES if raw_linear and policy.value_net_arch else DEFAULT_STEP_SIZES)
 
 
 def _warn_neural_actor(policy: DPGPolicy) -> None:
@@ -123,9 +149,11 @@ class DPG(OffPolicyAlgorithm):
 
     :param policy: ``"MlpPolicy"``, ``"LinearPolicy"`` or a :class:`~sb3_pfpn.dpg.policies.DPGPolicy` class
     :param env: environment (a 1-D Box action space)
-    :param alpha_theta: actor step size (float or schedule of the remaining progress)
-    :param alpha_w: step size of the compatible weights ``w``
-    :param alpha_v: step size of the baseline
+    :param alpha_theta: actor step size (float or schedule of the remaining progress); None (the
+        default): chosen for the policy by :func:`default_step_sizes` (0.01, or 0.03 for a linear
+        actor on the raw observation with an MLP baseline)
+    :param alpha_w: step size of the compatible weights ``w``; None: 1.0 (0.3 for that policy)
+    :param alpha_v: step size of the baseline; None: 1.0 (0.1 for that policy)
     :param alpha_u: step size of the COPDAC-GQ auxiliary weights ``u``
     :param variant: ``"copdac_q"`` or ``"copdac_gq"``
     :param natural: natural actor step ``theta += alpha_theta w``
@@ -171,9 +199,9 @@ class DPG(OffPolicyAlgorithm):
         self,
         policy: str | type[DPGPolicy],
         env: GymEnv | str,
-        alpha_theta: float | Schedule = 1e-2,
-        alpha_w: float | Schedule = 1.0,
-        alpha_v: float | Schedule = 1.0,
+        alpha_theta: float | Schedule | None = None,
+        alpha_w: float | Schedule | None = None,
+        alpha_v: float | Schedule | None = None,
         alpha_u: float | Schedule = 1e-3,
         variant: str = "copdac_q",
         natural: bool = False,
@@ -203,8 +231,10 @@ class DPG(OffPolicyAlgorithm):
         if critic not in CRITICS:
             raise ValueError(f"critic must be one of {CRITICS}, got {critic!r}")
         for name, value in (("alpha_theta", alpha_theta), ("alpha_w", alpha_w), ("alpha_v", alpha_v), ("alpha_u", alpha_u)):
+            if value is None and name != "alpha_u":
+                continue  # chosen for the policy once it is built (default_step_sizes)
             first = value(1.0) if callable(value) else value
-            if not first > 0:
+            if first is None or not first > 0:
                 raise ValueError(f"{name} must be a positive step size (or a schedule starting above 0), got {first!r}")
         if incremental and critic == "td" and (batch_size != 1 or gradient_steps != 1):
             raise ValueError(
@@ -220,7 +250,7 @@ class DPG(OffPolicyAlgorithm):
         super().__init__(
             policy,
             env,
-            learning_rate=alpha_theta,
+            learning_rate=DEFAULT_STEP_SIZES["alpha_theta"] if alpha_theta is None else alpha_theta,  # unused by DPG
             buffer_size=buffer_size,
             learning_starts=learning_starts,
             batch_size=batch_size,
@@ -253,10 +283,14 @@ class DPG(OffPolicyAlgorithm):
             )
         super()._setup_model()
         _warn_neural_actor(self.policy)
+        chosen = default_step_sizes(self.policy)
+        for name, value in chosen.items():
+            if getattr(self, name) is None:  # resolved once: saved and loaded as the floats
+                setattr(self, name, value)
         self._alpha_fns = {k: _schedule(getattr(self, k)) for k in ("alpha_theta", "alpha_w", "alpha_v", "alpha_u")}
         if self.action_noise is None:
             m = self.action_space.shape[0]
-            self.action_noise = OrnsteinUhlenbeckActionNoise(np.zeros(m), DEFAULT_NOISE_STD * np.ones(m))
+            self.action_noise = OrnsteinUhlenbeckActionNoise(np.zeros(m), DEFAULT_NOISE_STD * np.ones(m), dt=DEFAULT_NOISE_DT)
         if self.critic == "lstsq" and self.policy.value_net_arch:
             raise ValueError("critic='lstsq' needs a linear baseline: policy_kwargs=dict(value_net_arch=[]) or LinearPolicy")
 
