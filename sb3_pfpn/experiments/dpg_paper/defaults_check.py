@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import re
 import time
 from pathlib import Path
 from typing import Any
@@ -117,7 +118,9 @@ def run_default(
     resolved = {
         **{k: repr(getattr(model, k)) for k in ("alpha_theta", "alpha_w", "alpha_v", "normalize_critic_step", "natural")},
         "action_noise": f"{type(noise).__name__}(sigma={getattr(noise, '_sigma', None)!r})",
+        "noise_dt": getattr(noise, "_dt", None),
         "features": type(model.policy.actor.features_extractor).__name__,
+        "value_net_arch": list(model.policy.value_net_arch),
         "bounded_actor": model.policy.bounded_actor,
         "actor_bias": model.policy.actor_bias,
     }
@@ -146,6 +149,20 @@ def run_default(
     }
 
 
+def _resolved_label(resolved: dict[str, Any]) -> str:
+    """What a default run resolved to, in short: step sizes, noise, features and baseline (defaults changed over time)."""
+    alphas = "/".join(resolved.get(k, "?") for k in ("alpha_theta", "alpha_w", "alpha_v"))
+    noise = resolved.get("action_noise", "?")
+    sigma = re.search(r"sigma=(?:array\(\[)?([0-9.e-]+)", noise)
+    kind = "OU" if noise.startswith("Ornstein") else noise.split("(")[0]
+    dt = resolved.get("noise_dt")
+    noise_label = f"{kind} {sigma.group(1) if sigma else '?'}" + (f" dt {dt:g}" if dt is not None else "")
+    parts = [f"alpha {alphas}", noise_label, resolved.get("features", "?")]
+    if "value_net_arch" in resolved:
+        parts.append(f"baseline {resolved['value_net_arch']}")
+    return ", ".join(parts)
+
+
 def summarize(records: list[dict[str, Any]]) -> list[str]:
     """Markdown rows: per (algorithm, env, steps), runs, diverged runs and the final returns."""
     groups: dict[tuple[str, str, int, str], list[dict[str, Any]]] = {}
@@ -160,7 +177,7 @@ def summarize(records: list[dict[str, Any]]) -> list[str]:
             settings = f"{policy} " + ", ".join(f"{k}={v}" for k, v in sorted(overrides.items()))
             settings += " (the rest: 0.2 defaults)" if old else ""
         else:
-            settings = f"{policy}, defaults" + (" of 0.2" if old else "")
+            settings = f"{policy}, defaults" + (" of 0.2" if old else f" ({_resolved_label(r['resolved'])})")
         if r.get("max_episode_steps"):
             settings += f" (episodes cut at {r['max_episode_steps']} steps)"
         groups.setdefault((r.get("algo", "dpg"), r["env"], r["steps"], settings), []).append(r)
