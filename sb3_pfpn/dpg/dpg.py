@@ -19,9 +19,10 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
-from stable_baselines3.common.noise import ActionNoise, OrnsteinUhlenbeckActionNoise
+from stable_baselines3.common.noise import ActionNoise, NormalActionNoise, OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples, Schedule
 from torch.func import functional_call, jvp, vjp, vmap
@@ -39,6 +40,9 @@ VARIANTS = ("copdac_q", "copdac_gq")
 #: about 33 steps, with a stationary std of ``sigma / sqrt(theta (2 - theta dt))``, about 0.55.
 DEFAULT_NOISE_STD = 0.3
 DEFAULT_NOISE_DT = 0.2
+#: std of the default behaviour noise of the raw-observation policy below: Gaussian (white) noise,
+#: since the Ornstein-Uhlenbeck pushes tipped the pole of InvertedPendulumBulletEnv-v0 over.
+RAW_OBSERVATION_NOISE_STD = 0.3
 CRITICS = ("td", "lstsq")
 #: The step sizes ``DPG`` takes where none are given (with the normalised critic step): a linear
 #: actor and baseline on tile codes, a neural actor, any policy but the one below.
@@ -90,6 +94,13 @@ def _add_flat(params: list[th.Tensor], step: th.Tensor) -> None:
 _NEURAL_ACTOR_WARNED = False
 
 
+def _raw_observation_preset(policy: DPGPolicy) -> bool:
+    """A linear actor (bounded or not) on the raw observation (``FlattenExtractor``) with an MLP baseline."""
+    actor = policy.actor
+    linear = actor.is_linear or actor.is_bounded_linear
+    return linear and type(actor.features_extractor) is FlattenExtractor and bool(policy.value_net_arch)
+
+
 def default_step_sizes(policy: DPGPolicy) -> dict[str, float]:
     """The step sizes ``DPG`` takes for ``policy`` where none are given.
 
@@ -99,9 +110,24 @@ def default_step_sizes(policy: DPGPolicy) -> dict[str, float]:
     :param policy: the built policy
     :return: ``alpha_theta``, ``alpha_w`` and ``alpha_v``
     """
-    actor = policy.actor
-    raw_linear = (actor.is_linear or actor.is_bounded_linear) and type(actor.features_extractor) is FlattenExtractor
-    return dict(RAW_OBSERVATION_STEP_SIZES if raw_linear and policy.value_net_arch else DEFAULT_STEP_SIZES)
+    return dict(RAW_OBSERVATION_STEP_SIZES if _raw_observation_preset(policy) else DEFAULT_STEP_SIZES)
+
+
+def default_action_noise(policy: DPGPolicy) -> ActionNoise:
+    """The behaviour noise ``DPG`` takes for ``policy`` where none is given (SB3's scaled action space).
+
+    Gaussian with std :data:`RAW_OBSERVATION_NOISE_STD` for the raw-observation policy of
+    :func:`default_step_sizes`; SB3's Ornstein-Uhlenbeck process with :data:`DEFAULT_NOISE_STD` and
+    :data:`DEFAULT_NOISE_DT` otherwise (its correlated pushes found the mountain car's goal, which
+    Gaussian noise did not).
+
+    :param policy: the built policy
+    :return: a fresh noise process, one dimension per action
+    """
+    m = get_action_dim(policy.action_space)
+    if _raw_observation_preset(policy):
+        return NormalActionNoise(np.zeros(m), RAW_OBSERVATION_NOISE_STD * np.ones(m))
+    return OrnsteinUhlenbeckActionNoise(np.zeros(m), DEFAULT_NOISE_STD * np.ones(m), dt=DEFAULT_NOISE_DT)
 
 
 def _warn_neural_actor(policy: DPGPolicy) -> None:
@@ -289,8 +315,7 @@ class DPG(OffPolicyAlgorithm):
                 setattr(self, name, value)
         self._alpha_fns = {k: _schedule(getattr(self, k)) for k in ("alpha_theta", "alpha_w", "alpha_v", "alpha_u")}
         if self.action_noise is None:
-            m = self.action_space.shape[0]
-            self.action_noise = OrnsteinUhlenbeckActionNoise(np.zeros(m), DEFAULT_NOISE_STD * np.ones(m), dt=DEFAULT_NOISE_DT)
+            self.action_noise = default_action_noise(self.policy)
         if self.critic == "lstsq" and self.policy.value_net_arch:
             raise ValueError("critic='lstsq' needs a linear baseline: policy_kwargs=dict(value_net_arch=[]) or LinearPolicy")
 
