@@ -151,8 +151,11 @@ class DPG(OffPolicyAlgorithm):
     """Compatible off-policy deterministic actor-critic (COPDAC-Q / COPDAC-GQ), Silver et al. 2014.
 
     The defaults are the settings that learned the standard tasks with ``"LinearPolicy"`` (docs,
-    "Defaults that learn"): ``alpha_theta = 0.01``, ``alpha_w = alpha_v = 1`` with normalised
-    critic steps, Ornstein-Uhlenbeck behaviour noise of ``sigma = 0.5``. The paper's update is
+    "Defaults that learn"), chosen for the built policy: on tile codes ``alpha_theta = 0.01``,
+    ``alpha_w = alpha_v = 1`` with normalised critic steps and Ornstein-Uhlenbeck behaviour noise
+    (``sigma = 0.3``, ``dt = 0.2``); a linear actor on the raw observation with an MLP baseline
+    (``LinearPolicy`` on unbounded boxes) 0.03 / 0.3 / 0.1 and Gaussian noise of std 0.3
+    (:func:`default_step_sizes`, :func:`default_action_noise`). The paper's update is
     ``normalize_critic_step=False`` with step sizes (and a Gaussian ``action_noise``) of your choice;
     the paper's linear actor ``policy_kwargs=dict(bounded_actor=False, actor_bias=True)``. A neural
     actor (``"MlpPolicy"``) with the compatible critic did not learn those tasks; ``DPG`` warns
@@ -201,9 +204,10 @@ class DPG(OffPolicyAlgorithm):
     :param gamma: discount factor
     :param train_freq: update every ``train_freq`` steps
     :param gradient_steps: updates per call (1 in incremental mode)
-    :param action_noise: behaviour noise (scaled action space); default SB3's Ornstein-Uhlenbeck
-        process with ``sigma = 0.5`` (temporally correlated: it found the goal of the mountain car
-        where Gaussian noise did not). The paper's behaviour policy is Gaussian:
+    :param action_noise: behaviour noise (scaled action space); None: :func:`default_action_noise`
+        (SB3's Ornstein-Uhlenbeck process, ``sigma = 0.3, dt = 0.2``: temporally correlated, it found
+        the goal of the mountain car where Gaussian noise did not; Gaussian noise of std 0.3 for the
+        raw-observation policy). The paper's behaviour policy is Gaussian:
         ``NormalActionNoise(np.zeros(m), std * np.ones(m))``
     :param replay_buffer_class: replay buffer class
     :param replay_buffer_kwargs: its keyword arguments
