@@ -124,7 +124,8 @@ def test_defaults_check_records_the_issue_case() -> None:
     record = run_default("Pendulum-v1", 0, 300, eval_episodes=1)
     assert not record["diverged"] and record["n_updates"] == 300 and record["final_return"] < 0
     table = summarize([record])
-    assert table[-1].startswith("| dpg | MlpPolicy, defaults | Pendulum-v1 | 300 | [0] | 0 |")
+    assert table[-1].startswith("| dpg | MlpPolicy, defaults (alpha 0.01/1.0/1.0, OU 0.3 dt 0.2, FlattenExtractor,")
+    assert "| Pendulum-v1 | 300 | [0] | 0 |" in table[-1]
     assert record["resolved"]["normalize_critic_step"] == "True" and record["resolved"]["features"] == "FlattenExtractor"
     old = {k: v for k, v in record.items() if k != "resolved"}  # a record of the 0.2 defaults, before "resolved"
     assert summarize([old])[-1].startswith("| dpg | MlpPolicy, defaults of 0.2 | Pendulum-v1 |")
@@ -174,8 +175,8 @@ def test_zero_init_refuses_hidden_layers() -> None:
 
 def test_linear_policy_baseline_follows_its_features() -> None:
     """``value_net_arch="auto"``: linear on tile codes (the NumPy kernel applies), an MLP on the raw
-    observation (PyBullet's unbounded box), started at PyTorch's init while the actor starts at 0;
-    an explicit list or ``[]`` is taken as given."""
+    observation (PyBullet's unbounded box), where the actor keeps PyTorch's random start too
+    (``zero_init="auto"``); an explicit list or ``[]`` is taken as given, with the zero start."""
     import pybullet_envs_gymnasium  # noqa: F401  (registers the Bullet envs)
 
     tiled = DPG("LinearPolicy", "Pendulum-v1", seed=0)
@@ -183,12 +184,15 @@ def test_linear_policy_baseline_follows_its_features() -> None:
     raw = DPG("LinearPolicy", "InvertedPendulumBulletEnv-v0", seed=0)
     policy = raw.policy
     assert policy.features_extractor_class is FlattenExtractor and policy.value_net_arch == [64, 64]
-    assert all(not p.any() for p in policy.actor.parameters())
+    assert policy.zero_init is False and any(p.abs().sum() > 0 for p in policy.actor.parameters())
     assert any(p.abs().sum() > 0 for p in policy.value_net.parameters())
+    assert DPG("LinearPolicy", "Pendulum-v1", seed=0).policy.zero_init is True
+    with pytest.raises(ValueError, match="zero_init must be 'auto', True or False"):
+        DPG("LinearPolicy", "Pendulum-v1", policy_kwargs=dict(zero_init="yes"))
     assert not LinearKernel.applies(raw)
     assert policy._get_constructor_parameters()["value_net_arch"] == [64, 64]  # saved as resolved
     linear = DPG("LinearPolicy", "InvertedPendulumBulletEnv-v0", policy_kwargs=dict(value_net_arch=[]), seed=0)
-    assert linear.policy.value_net_arch == [] and all(not p.any() for p in linear.policy.value_net.parameters())
+    assert linear.policy.value_net_arch == [] and all(not p.any() for p in linear.policy.parameters())
     tiles_mlp = DPG("LinearPolicy", "Pendulum-v1", policy_kwargs=dict(value_net_arch=[16]), seed=0)
     assert tiles_mlp.policy.value_net_arch == [16]
 

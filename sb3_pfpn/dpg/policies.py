@@ -295,7 +295,10 @@ class LinearPolicy(DPGPolicy):
     - ``actor_bias=False``: the paper writes the linear actor ``theta^T phi(s)``; a bias is on in
       every state and follows the action gradient averaged over all states (on Pendulum-v1 it
       saturated the actor at one bound);
-    - ``zero_init=True``: the weights start at 0 (linear methods' usual ``theta_0 = 0``).
+    - ``zero_init="auto"``: the weights start at 0 (linear methods' usual ``theta_0 = 0``), except
+      with the automatic MLP baseline on the raw observation, where the actor keeps PyTorch's
+      random start (``False``): on InvertedPendulumBulletEnv-v0 the zero start balanced the pole
+      on none of 3 seeds at 50k steps (105, 118, 9), the random start on 3 of 5.
 
     :param args: as :class:`DPGPolicy`
     :param kwargs: as :class:`DPGPolicy`; ``net_arch`` is ``[]``; ``value_net_arch`` is ``"auto"``
@@ -303,7 +306,6 @@ class LinearPolicy(DPGPolicy):
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
-        kwargs.setdefault("zero_init", True)
         kwargs.setdefault("features_extractor_class", "auto")
         kwargs.setdefault("bounded_actor", True)
         kwargs.setdefault("actor_bias", False)
@@ -318,7 +320,15 @@ class LinearPolicy(DPGPolicy):
                 raise ValueError(f"value_net_arch must be 'auto' or a list of layer sizes, got {value_net_arch!r}")
             observation_space = kwargs["observation_space"] if "observation_space" in kwargs else args[0]
             value_net_arch = auto_value_net_arch(kwargs["features_extractor_class"], observation_space)
+            zero_init_auto = not value_net_arch  # the raw-observation preset starts the actor at random
+        else:
+            zero_init_auto = True
         kwargs["value_net_arch"] = list(value_net_arch)
+        zero_init = kwargs.get("zero_init", "auto")
+        if isinstance(zero_init, str):
+            if zero_init != "auto":
+                raise ValueError(f"zero_init must be 'auto', True or False, got {zero_init!r}")
+            kwargs["zero_init"] = zero_init_auto
         super().__init__(*args, **kwargs)
 
 

@@ -121,6 +121,7 @@ def run_default(
         "noise_dt": getattr(noise, "_dt", None),
         "features": type(model.policy.actor.features_extractor).__name__,
         "value_net_arch": list(model.policy.value_net_arch),
+        "zero_init": model.policy.zero_init,
         "bounded_actor": model.policy.bounded_actor,
         "actor_bias": model.policy.actor_bias,
     }
@@ -160,6 +161,8 @@ def _resolved_label(resolved: dict[str, Any]) -> str:
     parts = [f"alpha {alphas}", noise_label, resolved.get("features", "?")]
     if "value_net_arch" in resolved:
         parts.append(f"baseline {resolved['value_net_arch']}")
+    if "zero_init" in resolved:
+        parts.append("actor from 0" if resolved["zero_init"] else "actor from a random start")
     return ", ".join(parts)
 
 
