@@ -91,9 +91,9 @@ sb3_pfpn/PuddleWorld-v0:
                        bounded_actor=True, actor_bias=True)"
 
 # --- beyond the paper -------------------------------------------------------------------------
-# InvertedPendulumBulletEnv-v0: PyBullet's observation box is unbounded, so `LinearPolicy`'s
-# defaults put a linear actor *and a linear baseline* on the raw observation, and they do not
-# balance it (8.4-10.0 on 5 seeds at 50k). What does: the linear actor on the raw observation (`net_arch: []`,
+# InvertedPendulumBulletEnv-v0: PyBullet's observation box is unbounded, so the automatic features
+# are the raw observation. With a linear baseline there (`LinearPolicy`'s defaults until
+# 2026-12-22) it was not balanced (8.4-10.0 on 5 seeds at 50k). What does: the linear actor on the raw observation (`net_arch: []`,
 # bounded, no bias) with an MLP baseline ([64, 64]), Gaussian behaviour noise 0.3, alpha_theta 0.03,
 # alpha_w 0.3, alpha_v 0.1 with normalised critic steps (the DPG defaults' step). Found in a
 # one-seed exploration of 2026-12-22 (raw-observation linear baseline: 20-650, erratic; with the
@@ -102,7 +102,9 @@ sb3_pfpn/PuddleWorld-v0:
 # --steps 50000 --kwargs '{"alpha_theta": 0.03, "alpha_w": 0.3, "alpha_v": 0.1, "noise_std": 0.3,
 # "policy_kwargs": {"net_arch": [], "value_net_arch": [64, 64], "actor_bias": false}}'`
 # (benchmarks/results/dpg_defaults/dpg_defaults.md): 468, 1000, 893, 132, 868 on seeds 0-4 (mean 672;
-# 500 or more on 3 of 5, the episode's 1000 on one).
+# 500 or more on 3 of 5, the episode's 1000 on one). Since then these are also what
+# `DPG("LinearPolicy", env)` resolves to on this env (the DPG page, "Defaults that learn"); the entry
+# spells them out so it does not move with the defaults.
 InvertedPendulumBulletEnv-v0:
   n_timesteps: !!float 5e4
   policy: 'MlpPolicy'
@@ -116,8 +118,9 @@ InvertedPendulumBulletEnv-v0:
   policy_kwargs: "dict(net_arch=[], value_net_arch=[64, 64], actor_bias=False)"
 
 # LunarLanderContinuous-v3: no entry. Its 8-dimensional observation is not tiled by the defaults
-# (raw observation, linear baseline), the default MlpPolicy ended at -717 (5 seeds, 50k steps), and
-# no setting that lands was found and run here; an entry would be a guess.
+# (the raw observation), the default MlpPolicy ended at -717 (5 seeds, 50k steps), and no setting
+# that lands was found and run here (the raw-observation `LinearPolicy` defaults were not run on
+# it); an entry would be a guess.
 
 # --- the paper's section 5.1: COPDAC-B on the quadratic bandit ------------------------------
 sb3_pfpn/ContinuousBandit-v0: &bandit

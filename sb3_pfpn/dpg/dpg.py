@@ -140,8 +140,8 @@ def _warn_neural_actor(policy: DPGPolicy) -> None:
         "DPG with a neural actor (MlpPolicy) and the compatible critic did not learn Pendulum-v1, "
         "InvertedPendulumBulletEnv-v0, MountainCarContinuous-v0 or LunarLanderContinuous-v3 in the package's "
         "measurements (docs: DPG, 'Defaults that learn'). DPG('LinearPolicy', env) with its defaults learns "
-        "Pendulum-v1 and MountainCarContinuous-v0; zoo_hyperparams/dpg.yml has a linear actor with an MLP baseline "
-        "that balances InvertedPendulumBulletEnv-v0. For a neural deterministic actor, SB3's TD3 is the better tool.",
+        "Pendulum-v1 and MountainCarContinuous-v0 and balances InvertedPendulumBulletEnv-v0 (a linear actor with an "
+        "MLP baseline there). For a neural deterministic actor, SB3's TD3 is the better tool.",
         UserWarning,
         stacklevel=4,  # the user's DPG(...) line
     )
