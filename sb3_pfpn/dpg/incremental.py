@@ -1,4 +1,4 @@
-"""The lean incremental loop of :class:`~sb3_pfpn.dpg.DPG`: one env, one update per new transition.
+"""The lean incremental loop of :class:`~sb3_pfpn.dpg.dpg.DPG`: one env, one update per new transition.
 
 SB3's off-policy loop stores every transition in the replay buffer, samples it straight back,
 predicts through ``policy.predict`` and records the logger's values at every update. In the
@@ -31,7 +31,7 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from sb3_pfpn.dpg.errors import divergence_error
 from sb3_pfpn.dpg.policies import BoxSquash, DPGPolicy
 
-#: The model these functions drive: a :class:`~sb3_pfpn.dpg.DPG` (typed loosely here, since
+#: The model these functions drive: a :class:`~sb3_pfpn.dpg.dpg.DPG` (typed loosely here, since
 #: ``sb3_pfpn.dpg.dpg`` imports this module).
 DPGModel = Any
 

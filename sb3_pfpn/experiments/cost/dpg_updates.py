@@ -12,7 +12,7 @@ Two numbers per configuration, both in one process with ``torch.set_num_threads(
 The step sizes are tiny (``1e-6``) so the repeated update of one transition cannot diverge;
 the work per update does not depend on their values.
 
-Command line (:func:`main`; ``scripts/bench_dpg_updates.py`` runs it too): writes ``<out>/<name>.json``
+Command line (``main``; ``scripts/bench_dpg_updates.py`` runs it too): writes ``<out>/<name>.json``
 and ``<name>.md``; with ``--baseline old.json`` the table sets each row next to the stored
 baseline's (same machine and date required for a fair ratio: both files name their machine, date
 and load average). Example::

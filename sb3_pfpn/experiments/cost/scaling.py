@@ -7,12 +7,12 @@ step dilutes it). Every configuration runs in a fresh worker process (so its pea
 is its own) and the configurations are alternated over rounds, so slow drifts of the machine hit
 all of them alike.
 
-Command line (:func:`main`; ``scripts/bench_scaling.py`` runs it too): writes ``<out>/scaling_ppo.json``
+Command line (``main``; ``scripts/bench_scaling.py`` runs it too): writes ``<out>/scaling_ppo.json``
 (every run, machine, command) and ``<out>/scaling_ppo.md``. Example::
 
     python -m sb3_pfpn.experiments.cost scaling --action-dims 6 17 30 --particles 10 35 100 200 --repeats 3
 
-Where a step's time goes: :mod:`.profile_step` and :mod:`.profile_sac_actor` (their command lines).
+Where a step's time goes: ``profile_step`` and ``profile_sac_actor`` (their command lines).
 """
 
 from __future__ import annotations

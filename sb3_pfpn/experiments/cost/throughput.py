@@ -1,7 +1,7 @@
 """``learn()`` throughput and ``predict()`` latency: SB3's Gaussian ``MlpPolicy`` vs ``PFPNMlpPolicy``.
 
 The cost tier (docs/guide/benchmark.md, 'The tiers'); ``python -m sb3_pfpn.experiments.cost throughput`` is the
-command line (:func:`main`; ``scripts/bench_throughput.py`` runs it too). Every config runs
+command line (``main``; ``scripts/bench_throughput.py`` runs it too). Every config runs
 the same hyperparameters (the PFPN reference's Bullet settings, :data:`ALGOS`) in one process
 with ``torch.set_num_threads(1)``, alternated over rounds: round ``r`` runs every config once
 (Gaussian, PFPN n=10, 35, ...) on a fresh model with seed ``seed + r``, so slow drifts of the
@@ -22,7 +22,7 @@ After the timed steps ``predict()`` of one observation is timed ``predict_calls`
 (deterministic and stochastic).
 
 One run's ratio moves by several points with the phase of a shared machine. :func:`pool_runs`
-pools the paired per-round ratios of several runs of the same protocol (:mod:`.pool`)
+pools the paired per-round ratios of several runs of the same protocol (``pool``)
 and gives their median with a bootstrap interval that resamples whole runs, so a verdict against
 a target rests on every run taken, not on the one that happened to land in a quiet phase.
 

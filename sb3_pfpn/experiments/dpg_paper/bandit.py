@@ -17,7 +17,7 @@
 
 Metric: the cost of the mean action ``theta`` after every batch (exploration is not penalised).
 
-Command line (:func:`main`; ``scripts/bandit_reproduction.py`` runs it too): every (m, method, config,
+Command line (``main``; ``scripts/bandit_reproduction.py`` runs it too): every (m, method, config,
 seed) is one job; finished jobs are appended to ``<out>/bandit.jsonl`` (cost curve subsampled to ~60
 log-spaced points, and the selection metric) and a rerun skips them. Selection: per (m, method), the
 config with the lowest mean over the seeds of ``log10(mean cost of theta over the last 10% of

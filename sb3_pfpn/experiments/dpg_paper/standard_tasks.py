@@ -7,12 +7,12 @@ legal range. Step sizes: each method's grid is run on the selection seeds, the b
 AUC of the test curve) is rerun on separate report seeds. :func:`best_config` and
 :func:`summary_rows` implement that rule.
 
-Command line (:func:`main`; ``scripts/dpg_standard_tasks.py`` runs it too): phase 1 runs every config of
+Command line (``main``; ``scripts/dpg_standard_tasks.py`` runs it too): phase 1 runs every config of
 each method's grid on the ``--select-seeds``; phase 2 reruns each (env, method)'s best config (mean
 AUC of the test curve) on the ``--report-seeds``. Every finished run is appended to
 ``<out>/<name>.jsonl`` (a rerun skips jobs already there); ``<name>.md`` and one ``<name>_<env>.png``
 per task (mean test return of the report seeds with a 95% confidence band, like the paper's Figure 2)
-are rebuilt from the records. Where the agents go: :mod:`.trace`.
+are rebuilt from the records. Where the agents go: ``trace``.
 
 Example (the committed, reduced run)::
 

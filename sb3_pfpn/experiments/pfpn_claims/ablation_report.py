@@ -12,7 +12,7 @@ also keep every update's training statistics (``train_stats``, see
   dimension, ``log n`` for uniform weights, and its mixture std at the visited states);
 - :func:`plot_diagnostics`: those quantities against steps, one figure per env.
 
-Command line (:func:`main`; ``scripts/ablation_report.py`` runs it too): writes ``<stem>.md`` (the
+Command line (``main``; ``scripts/ablation_report.py`` runs it too): writes ``<stem>.md`` (the
 runner's rliable table and curves, with both extra tables) and the PNGs next to the results.
 Example (the quick-tier ablation of docs/results.md)::
 

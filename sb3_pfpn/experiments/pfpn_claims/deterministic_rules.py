@@ -12,7 +12,7 @@ Usage::
     records = evaluate_saved_runs("runs/ablation_quick", episodes=10)
     print(rules_table(records))
 
-Command line (:func:`main`; ``scripts/deterministic_rules.py`` runs it too): evaluates the runs not yet
+Command line (``main``; ``scripts/deterministic_rules.py`` runs it too): evaluates the runs not yet
 in the results file, prints (and writes) the table. Example (the rule comparison of docs/results.md,
 on the quick-tier ablation's models)::
 

@@ -25,7 +25,7 @@ per-dimension marginals, which are stored: PFPN's exact mixture density, the Gau
 density, DISCRETE's bin probabilities), ``n_eval_episodes`` stochastic rollouts and one
 deterministic rollout (the env is deterministic), and which goal each rollout ends in.
 
-Command line (:func:`main`; ``scripts/multigoal.py`` runs it too): runs the missing (seed, policy)
+Command line (``main``; ``scripts/multigoal.py`` runs it too): runs the missing (seed, policy)
 pairs, then rebuilds the report (:mod:`.multigoal_report`). Example (the published run)::
 
     OMP_NUM_THREADS=1 nice -n 10 python -m sb3_pfpn.experiments.pfpn_claims multigoal --seeds 0 1 2 3 4 --timesteps 80000
