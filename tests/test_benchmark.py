@@ -22,8 +22,9 @@ def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     )
 
 
-def test_tiny_grid_runs_skips_and_draws(tmp_path: Path) -> None:
-    results = tmp_path / "tiny.jsonl"
+@pytest.mark.parametrize("name", ["tiny.jsonl", "tiny.jsonl.gz"])
+def test_tiny_grid_runs_skips_and_draws(tmp_path: Path, name: str) -> None:
+    results = tmp_path / name
     grid = ["--policies", "gaussian", "pfpn", "--envs", "Pendulum-v1", "--seeds", "0", "--timesteps", "2048"]
     grid += ["--eval-freq", "1024", "--eval-episodes", "1", "--results", str(results)]
     first = _cli("run", *grid, "--workers", "2", cwd=tmp_path)

@@ -6,6 +6,7 @@ that raises: ``tests/test_benchmark.py``.)"""
 
 from __future__ import annotations
 
+import gzip
 import json
 import os
 import signal
@@ -118,6 +119,43 @@ def test_a_last_line_cut_short_is_skipped_then_set_aside_and_nothing_is_lost(tmp
     path.write_text(cut + "\n" + whole + "\n", encoding="utf-8")
     with pytest.raises(ValueError, match=r"r.jsonl:1 is not valid JSON"):
         load_records(path)
+
+
+def test_a_gzip_results_file_reads_as_jsonl_and_a_member_cut_short_is_set_aside(tmp_path: Path) -> None:
+    path = tmp_path / "r.jsonl.gz"
+    append_record(path, {"key": "a", "stats": list(range(50))})
+    append_record(path, {"key": "b"})
+    assert gzip.decompress(path.read_bytes()).decode("utf-8").splitlines() == [
+        json.dumps({"key": "a", "stats": list(range(50))}),
+        json.dumps({"key": "b"}),
+    ]  # one JSONL text to any gzip reader
+    assert [r["key"] for r in load_records(path)] == ["a", "b"]
+    whole = path.read_bytes()
+    cut = gzip.compress(b'{"key": "c"}\n')[:-5]
+    path.write_bytes(whole + cut)  # a writer killed mid-member
+    with pytest.warns(UserWarning, match=rf"r.jsonl.gz: the last {len(cut)} bytes are a record cut short"):
+        assert [r["key"] for r in load_records(path)] == ["a", "b"]
+    append_record(path, {"key": "d"})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert [r["key"] for r in load_records(path)] == ["a", "b", "d"]
+    assert Path(f"{path}.partial").read_bytes() == cut  # kept, not dropped
+    # a corrupt member that is not the last is an error naming the byte, and the file is left as it is
+    broken = whole[:30] + bytes(b ^ 0xFF for b in whole[30:40]) + whole[40:]
+    path.write_bytes(broken)
+    with pytest.raises(ValueError, match=r"r.jsonl.gz is corrupt at byte 0"):
+        load_records(path)
+    with pytest.raises(ValueError, match="is corrupt"):
+        append_record(path, {"key": "e"})
+    assert path.read_bytes() == broken
+
+
+def test_reports_locks_and_failures_are_named_after_the_stem_of_a_gzip_results_file() -> None:
+    from sb3_pfpn.benchmark.engines import failures_path
+    from sb3_pfpn.benchmark.records import results_stem
+
+    assert results_stem("a/quick.jsonl.gz") == Path("a/quick") == results_stem("a/quick.jsonl")
+    assert failures_path("a/quick.jsonl.gz") == Path("a/quick.failures.jsonl") == failures_path("a/quick.jsonl")
 
 
 def test_run_without_the_bench_extra_keeps_every_record_and_names_the_extra(tmp_path: Path) -> None:

@@ -18,4 +18,4 @@ eval_episodes: 5
 eval_stochastic: true
 protocol: paper
 n_particles: 10
-results: benchmarks/results/paper_budget/paper_budget.jsonl
+results: benchmarks/results/paper_budget/paper_budget.jsonl.gz

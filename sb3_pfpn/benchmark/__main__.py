@@ -153,6 +153,7 @@ def _job_fields(args: argparse.Namespace) -> dict[str, int]:
 def _report(results: str, out_dir: str | None, command: str | None) -> None:
     import importlib
 
+    from sb3_pfpn.benchmark.records import results_stem
     from sb3_pfpn.benchmark.report import plot_curves, write_report
     from sb3_pfpn.benchmark.run import load_records
 
@@ -172,7 +173,7 @@ def _report(results: str, out_dir: str | None, command: str | None) -> None:
     records = load_records(results)
     if not records:
         raise SystemExit(f"{results} has no results yet")
-    stem = Path(results).with_suffix("")
+    stem = results_stem(results)
     folder = Path(out_dir) if out_dir else stem.parent
     table = folder / f"{stem.name}.md"
     write_report(records, table, f"Benchmark: {stem.name}", command)

@@ -41,7 +41,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_pfpn.benchmark.grid import Job
-from sb3_pfpn.benchmark.records import append_record, load_records
+from sb3_pfpn.benchmark.records import append_record, load_records, results_stem
 
 __all__ = [
     "DRIVER_PID_ENV",
@@ -82,9 +82,9 @@ def import_ray() -> Any:
 
 
 def failures_path(results: str | Path) -> Path:
-    """The failures file next to a results file: ``quick.jsonl`` -> ``quick.failures.jsonl``."""
-    results = Path(results)
-    return results.with_name(results.stem + ".failures.jsonl")
+    """The failures file next to a results file: ``quick.jsonl`` (or ``.jsonl.gz``) -> ``quick.failures.jsonl``."""
+    stem = results_stem(results)
+    return stem.with_name(stem.name + ".failures.jsonl")
 
 
 def attempt_job(
@@ -303,8 +303,8 @@ def lock_key(results: str | Path, key: str) -> Any:
     """
     import fcntl
 
-    results = Path(results)
-    folder = results.with_name(results.stem + ".locks")
+    stem = results_stem(results)
+    folder = stem.with_name(stem.name + ".locks")
     folder.mkdir(parents=True, exist_ok=True)
     handle = (folder / (key.replace("/", "_") + ".lock")).open("w", encoding="utf-8")
     fcntl.flock(handle, fcntl.LOCK_EX)

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_pfpn.benchmark.records import results_stem
 from sb3_pfpn.benchmark.report import _fmt, _iqm_ci, display_label, plot_curves, save_figure, write_report
 from sb3_pfpn.benchmark.run import load_records
 
@@ -196,10 +197,11 @@ def main(argv: list[str] | None = None) -> None:
     records = load_records(results)
     if not records:
         raise SystemExit(f"{results} holds no records")
-    table = out / f"{results.stem}.md"
-    write_report(records, table, f"{args.title}: {results.stem}", shlex.join(["python", *sys.argv]))
-    plot_curves(records, out, prefix=results.stem)
-    plot_diagnostics(records, out, prefix=f"{results.stem}_diagnostics")
+    stem = results_stem(results).name
+    table = out / f"{stem}.md"
+    write_report(records, table, f"{args.title}: {stem}", shlex.join(["python", *sys.argv]))
+    plot_curves(records, out, prefix=stem)
+    plot_diagnostics(records, out, prefix=f"{stem}_diagnostics")
     extra = [
         "## Deterministic and stochastic evaluation",
         "",
