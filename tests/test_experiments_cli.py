@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import importlib
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -53,7 +54,16 @@ def test_the_dispatcher_hands_the_rest_of_argv_to_the_study(capsys: pytest.Captu
 
     with pytest.raises(SystemExit) as exit_:
         main(["trace", "--help"])
-    assert exit_.value.code == 0 and "--method" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert exit_.value.code == 0 and "--method" in out
+    assert out.startswith("usage: python -m sb3_pfpn.experiments.dpg_paper trace")  # the -m form, not __main__.py
+    assert sys.argv[0] != "python -m sb3_pfpn.experiments.dpg_paper trace"  # restored after the study
+
+
+def test_a_record_names_the_command_line_as_typed() -> None:
+    code = "from sb3_pfpn.benchmark.records import machine_info; print(machine_info()['command'])"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    assert out.stdout.strip() == f"{sys.executable} -c {shlex.quote(code)}"
 
 
 def _lab_shims() -> list[Path]:

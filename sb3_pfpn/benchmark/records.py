@@ -25,7 +25,15 @@ import zlib
 from pathlib import Path
 from typing import Any
 
-__all__ = ["append_record", "load_records", "machine_info", "results_stem"]
+__all__ = ["append_record", "command_line", "load_records", "machine_info", "results_stem"]
+
+
+def command_line(executable: str = "python") -> str:
+    """This process's command line as typed, ``-m`` module included: ``python -m sb3_pfpn.benchmark run ...``.
+
+    :param executable: what stands for the interpreter (``sys.executable`` for the full path)
+    """
+    return shlex.join([executable, *sys.orig_argv[1:]])
 
 
 def machine_info() -> dict[str, Any]:
@@ -54,7 +62,7 @@ def machine_info() -> dict[str, Any]:
         "gymnasium": gym.__version__,
         "sb3_pfpn": sb3_pfpn.__version__,
         "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
-        "command": shlex.join([sys.executable, *sys.argv]),
+        "command": command_line(sys.executable),
     }
 
 

@@ -53,4 +53,11 @@ def dispatch(group: str, studies: Mapping[str, str], argv: Sequence[str] | None 
         known = ", ".join(studies)
         print(f"\nerror: unknown study {study!r} of {group}; known studies: {known}", file=sys.stderr)
         raise SystemExit(2)
-    importlib.import_module(f"{group}.{study}").main(rest)
+    module = importlib.import_module(f"{group}.{study}")
+    # argparse names the program after sys.argv[0]: the study's --help and errors then read
+    # ``usage: python -m <group> <study>`` (records take the real command line, sys.orig_argv)
+    program, sys.argv = sys.argv, [f"python -m {group} {study}", *rest]
+    try:
+        module.main(rest)
+    finally:
+        sys.argv = program

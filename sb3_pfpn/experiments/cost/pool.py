@@ -13,10 +13,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
-import sys
 from pathlib import Path
 
+from sb3_pfpn.benchmark.records import command_line
 from sb3_pfpn.experiments.cost.throughput import pool_runs, pooled_markdown
 
 __all__ = ["main", "parse_args"]
@@ -46,7 +45,7 @@ def main(argv: list[str] | None = None) -> None:
         pooled = pool_runs(documents, config=args.config, target=args.target, n_boot=args.n_boot)
     except ValueError as err:  # files that do not pool: the message names the file and the fix
         raise SystemExit(str(err)) from err
-    table = pooled_markdown(pooled, command=shlex.join(["python", *sys.argv]))
+    table = pooled_markdown(pooled, command=command_line())
     print(table)
     if args.out is not None:
         args.out.write_text(table, encoding="utf-8")

@@ -24,7 +24,6 @@ import multiprocessing as mp
 import os
 import resource
 import statistics
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -551,6 +550,7 @@ def width_floor(
 
 def main(argv: list[str] | None = None) -> None:
     """Parse the flags, run the table, write JSON and markdown."""
+    from sb3_pfpn.benchmark.records import command_line
     from sb3_pfpn.benchmark.run import machine_info
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -563,7 +563,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     runs, rows = scaling_table(args.action_dims, args.particles, args.repeats, args.timesteps, args.warmup)
     info = machine_info()
-    info["command"] = "python " + " ".join(sys.argv)
+    info["command"] = command_line()
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "scaling_ppo.json").write_text(

@@ -23,15 +23,13 @@ from __future__ import annotations
 
 import argparse
 import functools
-import shlex
-import sys
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from sb3_pfpn.benchmark.records import results_stem
+from sb3_pfpn.benchmark.records import command_line, results_stem
 from sb3_pfpn.benchmark.report import _fmt, _iqm_ci, display_label, plot_curves, save_figure, write_report
 from sb3_pfpn.benchmark.run import load_records
 
@@ -199,7 +197,7 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(f"{results} holds no records")
     stem = results_stem(results).name
     table = out / f"{stem}.md"
-    write_report(records, table, f"{args.title}: {stem}", shlex.join(["python", *sys.argv]))
+    write_report(records, table, f"{args.title}: {stem}", command_line())
     plot_curves(records, out, prefix=stem)
     plot_diagnostics(records, out, prefix=f"{stem}_diagnostics")
     extra = [

@@ -27,8 +27,6 @@ import argparse
 import datetime as dt
 import json
 import os
-import shlex
-import sys
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -41,6 +39,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_pfpn.benchmark.grid import Job
+from sb3_pfpn.benchmark.records import command_line
 from sb3_pfpn.benchmark.report import display_label
 from sb3_pfpn.benchmark.run import ALGO_CLASSES, _particle_head, check_env_id
 from sb3_pfpn.common.particle_head import DETERMINISTIC_ACTIONS
@@ -192,7 +191,7 @@ def main(argv: list[str] | None = None) -> None:
     print(table)
     if args.table:
         header = (
-            f"# Deterministic rules on saved PFPN runs\n\nCommand: `{shlex.join(['python', *sys.argv])}`, "
+            f"# Deterministic rules on saved PFPN runs\n\nCommand: `{command_line()}`, "
             f"{dt.date.today().isoformat()}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}. "
             f"{args.episodes} episodes per rule and run, eval env seeded `seed + 10000` for every rule. "
             "`top`: the highest-weight particle's mean (reference); `mean`: the weight-averaged particle action; "
