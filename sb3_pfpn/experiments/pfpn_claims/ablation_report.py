@@ -16,7 +16,7 @@ Command line (``main``; ``scripts/ablation_report.py`` runs it too): writes ``<s
 runner's rliable table and curves, with both extra tables) and the PNGs next to the results.
 Example (the quick-tier ablation of docs/results.md)::
 
-    python -m sb3_pfpn.experiments.pfpn_claims ablation_report --results benchmarks/results/ablations/ablation_quick.jsonl
+    python -m sb3_pfpn.experiments.pfpn_claims ablation_report --results benchmarks/results/ablations/ablation_quick.jsonl.gz
 """
 
 from __future__ import annotations

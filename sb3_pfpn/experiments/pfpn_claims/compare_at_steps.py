@@ -6,7 +6,7 @@ Example (the quick tier's PFPN runs against the 300k-step ablation, at 160k step
 
     python -m sb3_pfpn.experiments.pfpn_claims compare_at_steps --steps 160000 \\
         --results benchmarks/results/quick_tier/quick_tier.jsonl \\
-        benchmarks/results/ablations/ablation_quick.jsonl --labels pfpn10 "pfpn10[logits_gain=1.0]" --seeds 0 1 2
+        benchmarks/results/ablations/ablation_quick.jsonl.gz --labels pfpn10 "pfpn10[logits_gain=1.0]" --seeds 0 1 2
 """
 
 from __future__ import annotations
