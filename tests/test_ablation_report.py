@@ -45,3 +45,17 @@ def test_diagnostics_table_and_plot(records: list[dict], tmp_path: Path) -> None
     assert gaussian[6].strip(" |") == "-" and 0 < float(pfpn[6].strip(" |")) <= np.log(10) + 1e-6
     (png,) = plot_diagnostics(records, tmp_path)
     assert png.name == "diagnostics_Pendulum-v1.png" and png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_command_line_reads_a_gzip_results_file_into_a_new_out_dir(records: list[dict], tmp_path: Path) -> None:
+    from sb3_pfpn.benchmark.records import append_record
+    from sb3_pfpn.experiments.pfpn_claims.ablation_report import main
+
+    results = tmp_path / "tiny.jsonl.gz"
+    for record in records:
+        append_record(results, record)
+    out = tmp_path / "report" / "here"  # not there yet
+    main(["--results", str(results), "--out-dir", str(out), "--at", "4096", "--window", "4096"])
+    table = (out / "tiny.md").read_text(encoding="utf-8")
+    assert "| gaussian |" in table and "| pfpn10 |" in table
+    assert (out / "tiny_diagnostics_Pendulum-v1.png").read_bytes()[:4] == b"\x89PNG"

@@ -192,6 +192,7 @@ def write_report(records: list[dict[str, Any]], path: str | Path, title: str, co
             envs = ", ".join(f"{e} ({ANCHORS[(n['algo'], e)][0]:g} at {ANCHORS[(n['algo'], e)][1]})" for e in n["envs"])
             lines.append(f"| {n['algo']} | {n['label']} | {envs} | {n['runs']} | {_fmt(n['iqm'], 3)} |")
     lines += ["", f"Table written {dt.date.today().isoformat()}.", ""]
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
     Path(path).write_text("\n".join(lines), encoding="utf-8")
     return stats
 
