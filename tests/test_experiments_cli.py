@@ -84,3 +84,10 @@ def test_every_lab_script_is_a_thin_shim_over_a_study() -> None:
             for n in imports
         ), f"{path.name} does not import its main from sb3_pfpn.experiments"
         assert "python -m sb3_pfpn.experiments." in (ast.get_docstring(tree) or ""), f"{path.name}: say the -m command"
+
+
+def test_a_command_line_replaced_in_process_is_the_one_named(monkeypatch: pytest.MonkeyPatch) -> None:
+    from sb3_pfpn.benchmark.records import command_line
+
+    monkeypatch.setattr(sys, "argv", ["pool_throughput.py", "a.json", "--target", "0.5"])
+    assert command_line() == "python pool_throughput.py a.json --target 0.5"

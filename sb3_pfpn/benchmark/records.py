@@ -31,9 +31,15 @@ __all__ = ["append_record", "command_line", "load_records", "machine_info", "res
 def command_line(executable: str = "python") -> str:
     """This process's command line as typed, ``-m`` module included: ``python -m sb3_pfpn.benchmark run ...``.
 
+    Where ``sys.argv`` was replaced in-process (a script's ``main`` run by another program),
+    ``sys.argv`` is the command line.
+
     :param executable: what stands for the interpreter (``sys.executable`` for the full path)
     """
-    return shlex.join([executable, *sys.orig_argv[1:]])
+    args, typed = sys.argv[1:], sys.orig_argv
+    if not args or typed[-len(args) :] == args:
+        return shlex.join([executable, *typed[1:]])
+    return shlex.join([executable, *sys.argv])
 
 
 def machine_info() -> dict[str, Any]:
