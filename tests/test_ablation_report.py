@@ -55,7 +55,8 @@ def test_the_command_line_reads_a_gzip_results_file_into_a_new_out_dir(records: 
     for record in records:
         append_record(results, record)
     out = tmp_path / "report" / "here"  # not there yet
-    main(["--results", str(results), "--out-dir", str(out), "--at", "4096", "--window", "4096"])
+    main(["--results", str(results), "--out-dir", str(out), "--at", "4096", "--window", "4096", "--no-curves"])
     table = (out / "tiny.md").read_text(encoding="utf-8")
     assert "| gaussian |" in table and "| pfpn10 |" in table
+    assert sorted(p.name for p in out.iterdir()) == ["tiny.md", "tiny_diagnostics_Pendulum-v1.png"]  # no curves PNG
     assert (out / "tiny_diagnostics_Pendulum-v1.png").read_bytes()[:4] == b"\x89PNG"

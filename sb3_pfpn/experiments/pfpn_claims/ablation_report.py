@@ -138,7 +138,10 @@ def diagnostics_table(
 
 
 def plot_diagnostics(records: list[dict[str, Any]], out_dir: str | Path, prefix: str = "diagnostics") -> list[Path]:
-    """One PNG per env: each diagnostic against steps, the median over seeds per policy.
+    """One PNG per env: each diagnostic against steps, the median over seeds per policy, and the
+    deterministic evaluation return (median over seeds, the seeds' range shaded).
+
+    A policy keeps its colour in every panel.
 
     :param records: runner records with ``train_stats``
     :param out_dir: folder for the PNGs
@@ -155,26 +158,39 @@ def plot_diagnostics(records: list[dict[str, Any]], out_dir: str | Path, prefix:
         by_env[env_id][label] = rs
     written = []
     for env_id, by_label in sorted(by_env.items()):
+        labels = sorted(by_label)
+        cmap = plt.get_cmap("tab10" if len(labels) <= 10 else "tab20")
+        colour = {label: cmap(i % cmap.N) for i, label in enumerate(labels)}
         fig, axes = plt.subplots(2, 5, figsize=(22, 7), dpi=110)
-        for ax, (field, title) in zip(axes.flat, (*DIAGNOSTICS, ("", "")), strict=True):
-            if not field:
-                ax.axis("off")
-                continue
-            for label, rs in sorted(by_label.items()):
-                series = [_series(r, field) for r in rs]
+        for ax, (field, title) in zip(axes.flat, DIAGNOSTICS, strict=False):
+            for label in labels:
+                series = [_series(r, field) for r in by_label[label]]
                 series = [s for s in series if len(s[0])]
                 if not series:
                     continue
                 n = min(len(s[0]) for s in series)
                 steps = series[0][0][:n]
-                ax.plot(steps, np.median([s[1][:n] for s in series], axis=0), label=f"{label} ({len(series)})", lw=1.2)
+                median = np.median([s[1][:n] for s in series], axis=0)
+                ax.plot(steps, median, label=f"{label} ({len(series)})", lw=1.2, color=colour[label])
             ax.set_title(title)
             ax.set_xlabel("environment steps")
             ax.grid(alpha=0.3)
             if field == "approx_kl":
                 ax.set_yscale("log")
+        ax = axes.flat[len(DIAGNOSTICS)]
+        for label in labels:
+            curves = [[(p["timesteps"], p["mean_return"]) for p in r["curve"]] for r in by_label[label]]
+            n = min(map(len, curves))
+            steps = np.array([t for t, _ in curves[0][:n]], dtype=float)
+            returns = np.array([[y for _, y in c[:n]] for c in curves], dtype=float)
+            ax.plot(steps, np.median(returns, axis=0), lw=1.2, color=colour[label], label=label)
+            if len(curves) > 1:
+                ax.fill_between(steps, returns.min(axis=0), returns.max(axis=0), color=colour[label], alpha=0.15, lw=0)
+        ax.set_title("evaluation return (deterministic)")
+        ax.set_xlabel("environment steps")
+        ax.grid(alpha=0.3)
         axes.flat[0].legend(fontsize=7)
-        fig.suptitle(f"PPO on {env_id}: per-update statistics, median over seeds")
+        fig.suptitle(f"PPO on {env_id}: per-update statistics and evaluation return, median over seeds")
         written.append(save_figure(fig, Path(out_dir) / f"{prefix}_{env_id}.png"))
     return written
 
@@ -189,6 +205,11 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--window", type=int, default=20_000, help="env steps of updates averaged at each budget")
     parser.add_argument("--title", default="PFPN ablation", help="the table's title")
+    parser.add_argument(
+        "--no-curves",
+        action="store_true",
+        help="skip the learning-curve PNGs (the diagnostics figure has the evaluation return too)",
+    )
     args = parser.parse_args(argv)
     results = Path(args.results)
     out = Path(args.out_dir) if args.out_dir else results.parent
@@ -198,7 +219,8 @@ def main(argv: list[str] | None = None) -> None:
     stem = results_stem(results).name
     table = out / f"{stem}.md"
     write_report(records, table, f"{args.title}: {stem}", command_line())
-    plot_curves(records, out, prefix=stem)
+    if not args.no_curves:
+        plot_curves(records, out, prefix=stem)
     plot_diagnostics(records, out, prefix=f"{stem}_diagnostics")
     extra = [
         "## Deterministic and stochastic evaluation",
