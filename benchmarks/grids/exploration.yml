@@ -28,4 +28,4 @@ variants:
     - {policy_kwargs: {logits_bound: 1.0}}
     - {policy_kwargs: {logits_bound: 2.0}}
     - {policy_kwargs: {logits_bound: 3.0}}
-results: benchmarks/results/exploration/exploration.jsonl.gz
+results: benchmarks/results/ablations/exploration.jsonl.gz
