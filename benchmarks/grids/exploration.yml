@@ -5,8 +5,10 @@
 # family `multicategorical` runs the stock one.)
 #   (a) PPO's ent_coef on the weights' entropy (the reference's choice), swept;
 #   (b) the same bonus on a one-draw estimate of the mixture's own entropy (entropy_bonus: mixture), swept;
-#   (c) a floor on the weights' temperature (logits_bound), swept.
-# 2 envs x 3 seeds x 10 configurations = 60 runs, about 10 core-hours on the 2-core machine:
+#   (c) a floor on the weights' temperature (logits_bound), swept;
+#   (d) Tang & Agrawal's ordinal parameterisation (ordinal: true) of PFPN's weights (with
+#       resample: false, which it requires) and of DISCRETE's bins (their own PPO policy).
+# 2 envs x 3 seeds x 12 configurations = 72 runs, about 12 core-hours on the 2-core machine:
 #   python -m sb3_pfpn.benchmark run --grid exploration --checkpoint-dir benchmarks/checkpoints/exploration --workers 2
 name: exploration
 algos: [ppo]
@@ -28,4 +30,7 @@ variants:
     - {policy_kwargs: {logits_bound: 1.0}}
     - {policy_kwargs: {logits_bound: 2.0}}
     - {policy_kwargs: {logits_bound: 3.0}}
+    - {policy_kwargs: {ordinal: true, resample: false}}
+  discrete:
+    - {policy_kwargs: {ordinal: true}}
 results: benchmarks/results/ablations/exploration.jsonl.gz

@@ -30,6 +30,7 @@ from torch.distributions import Categorical
 
 from sb3_pfpn.common.checks import check_box_space, check_unknown_kwargs
 from sb3_pfpn.common.options import GAUSSIAN_ONLY_KWARGS
+from sb3_pfpn.common.particle_layout import ordinal_logits
 
 __all__ = [
     "DiscretizedActorCriticCnnPolicy",
@@ -64,13 +65,15 @@ class DiscretizedDistribution(MultiCategoricalDistribution):
     :param low: lower bounds of the bins, shape ``(m,)``
     :param high: upper bounds of the bins, shape ``(m,)``
     :param n_bins: bins per dimension, >= 2
+    :param ordinal: Tang & Agrawal's ordinal logits over the bins
+        (:func:`~sb3_pfpn.common.particle_layout.ordinal_logits`; ``False``: free logits)
     """
 
     distribution: Categorical  # type: ignore[assignment]
 
-    def __init__(self, low: np.ndarray, high: np.ndarray, n_bins: int) -> None:
+    def __init__(self, low: np.ndarray, high: np.ndarray, n_bins: int, ordinal: bool = False) -> None:
         super().__init__([n_bins] * len(low))
-        self.n_bins = n_bins
+        self.n_bins, self.ordinal = n_bins, ordinal
         self.action_dim = len(low)
         self._low = th.as_tensor(low, dtype=th.float32)
         self._step = th.as_tensor((high - low) / (n_bins - 1), dtype=th.float32)
@@ -87,7 +90,8 @@ class DiscretizedDistribution(MultiCategoricalDistribution):
             device = action_logits.device
             self._low, self._step = self._low.to(device), self._step.to(device)
             self._table, self._dims = self._table.to(device), self._dims.to(device)
-        self.distribution = Categorical(logits=action_logits.view(-1, self.action_dim, self.n_bins))
+        logits = action_logits.view(-1, self.action_dim, self.n_bins)
+        self.distribution = Categorical(logits=ordinal_logits(logits) if self.ordinal else logits)
         return self
 
     def bins_to_actions(self, bins: th.Tensor) -> th.Tensor:
@@ -125,6 +129,10 @@ class DiscretizedOnPolicyMixin:
         reference went up to 200)
     :param action_range: ``(low, high)`` to spread the bins over instead of the Box bounds
         (required when those are infinite)
+    :param ordinal: Tang & Agrawal's ordinal parameterisation: with ``s_k = sigmoid(l_k)``, bin
+        ``j`` gets the logit ``sum_{k <= j} log s_k + sum_{k > j} log(1 - s_k)`` (their paper's
+        choice for PPO; ``False``: SB3's ``MultiCategorical`` over free logits, the PFPN paper's
+        DISCRETE baseline)
     :param kwargs: the SB3 policy's own arguments (``net_arch``, ``activation_fn``,
         ``ortho_init``, ...); the Gaussian-only ones and ``use_sde`` are refused
     """
@@ -140,6 +148,7 @@ class DiscretizedOnPolicyMixin:
         lr_schedule: Schedule,
         n_bins: int = 11,
         action_range: tuple[Any, Any] | None = None,
+        ordinal: bool = False,
         **kwargs: Any,
     ) -> None:
         owner = type(self).__name__
@@ -148,27 +157,31 @@ class DiscretizedOnPolicyMixin:
         if self.default_features_extractor is not None:
             kwargs.setdefault("features_extractor_class", self.default_features_extractor)
         known = set(inspect.signature(self.sb3_policy.__init__).parameters) - _POSITIONAL - GAUSSIAN_ONLY_KWARGS
-        check_unknown_kwargs({k: v for k, v in kwargs.items() if k not in known}, known | {"n_bins", "action_range"}, owner)
+        check_unknown_kwargs(
+            {k: v for k, v in kwargs.items() if k not in known}, known | {"n_bins", "action_range", "ordinal"}, owner
+        )
+        if not isinstance(ordinal, (bool, np.bool_)):
+            raise ValueError(f"ordinal must be True or False, got {ordinal!r}")
         if kwargs.get("use_sde", False):
             raise ValueError(
                 "use_sde=True (gSDE) perturbs a Gaussian mean; a discretized policy explores by sampling its bins. "
                 "Set use_sde=False (the default) in the algorithm."
             )
         low, high = check_box_space(action_space, action_range, owner="Discretized policies", flatten=False)
-        self.n_bins, self.action_range = int(n_bins), action_range
+        self.n_bins, self.action_range, self.ordinal = int(n_bins), action_range, bool(ordinal)
         self._bin_low, self._bin_high = low, high
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)  # type: ignore[call-arg]
 
     def _build(self, lr_schedule: Schedule) -> None:
         """SB3's ``_build`` with the bins' distribution in place of the Gaussian."""
-        self.action_dist = DiscretizedDistribution(self._bin_low, self._bin_high, self.n_bins)
+        self.action_dist = DiscretizedDistribution(self._bin_low, self._bin_high, self.n_bins, self.ordinal)
         super()._build(lr_schedule)  # type: ignore[misc]
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()  # type: ignore[misc]
         for key in GAUSSIAN_ONLY_KWARGS:
             data.pop(key, None)
-        data.update(n_bins=self.n_bins, action_range=self.action_range)
+        data.update(n_bins=self.n_bins, action_range=self.action_range, ordinal=self.ordinal)
         return data
 
     @property

@@ -82,6 +82,13 @@ class ParticleOptions:
         differ by at most a factor ``exp(2 b)`` and the top weight of ``n`` particles is at most
         ``exp(2 b) / (exp(2 b) + n - 1)`` (0.69 at ``b = 1.5``, ``n = 10``): the weights cannot
         collapse onto one particle, however sharp the gradient pushes them
+    :param ordinal: Tang & Agrawal's ordinal parameterisation of the weights (ours for PFPN;
+        ``False``: the reference's softmax over free logits): with ``s_k = sigmoid(l_k)`` over the
+        particles in their initial order, particle ``j`` gets the logit
+        ``sum_{k <= j} log s_k + sum_{k > j} log(1 - s_k)``, so neighbouring particles share
+        weight and a state moves the mixture's bulk along the axis rather than reweighting
+        particles one by one. Requires ``resample=False``: the revival surgery splits a
+        particle's weight through its own logit, which the ordinal map does not preserve
     """
 
     n_particles: int = 10
@@ -97,6 +104,7 @@ class ParticleOptions:
     deterministic_action: str = "top"
     entropy_bonus: str = "weights"
     logits_bound: float | None = None
+    ordinal: bool = False
 
     def __post_init__(self) -> None:
         check_particle_kwargs(self.n_particles, self.resample_interval, self.resample_threshold)
@@ -125,6 +133,13 @@ class ParticleOptions:
         bound = self.logits_bound
         if bound is not None and not (isinstance(bound, (int, float)) and not isinstance(bound, bool) and bound > 0):
             raise ValueError(f"logits_bound must be None (the reference's unbounded logits) or a number > 0, got {bound!r}")
+        if not isinstance(self.ordinal, (bool, np.bool_)):
+            raise ValueError(f"ordinal must be True or False, got {self.ordinal!r}")
+        if self.ordinal and self.resample:
+            raise ValueError(
+                "ordinal=True with resample=True: the resampling surgery splits a particle's weight through its own "
+                "logit, which the ordinal map does not preserve. Pass resample=False with ordinal=True."
+            )
         if self.resample_targets not in RESAMPLE_TARGETS:
             raise ValueError(f"resample_targets must be one of {RESAMPLE_TARGETS}, got {self.resample_targets!r}")
 

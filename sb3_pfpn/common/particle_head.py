@@ -25,7 +25,13 @@ import torch as th
 import torch.nn.functional as F
 from torch import nn
 
-from sb3_pfpn.common.particle_layout import bound_logits, even_particles, init_logits_layer, squashed_particles
+from sb3_pfpn.common.particle_layout import (
+    bound_logits,
+    even_particles,
+    init_logits_layer,
+    shape_logits,
+    squashed_particles,
+)
 from sb3_pfpn.common.resampling import (
     ATANH_EPS,
     LOG_STD_MAX,
@@ -104,6 +110,10 @@ class ParticleHead(Resampling):
         ``tanh(mu_t) + resample_jitter * u`` mapped back with ``atanh`` (the reference's TD3/DDPG
         rule, with its ``act_noise`` 0.1); ``None`` jitters in pre-tanh space by the target's std
     :param squashed: whether the policy squashes the particles with ``tanh``
+    :param logits_bound: the weights' temperature floor ``b * tanh(l / b)`` (``None``: unbounded)
+    :param ordinal: Tang & Agrawal's ordinal logits over the particles in their initial order
+        (:func:`~sb3_pfpn.common.particle_layout.ordinal_logits`; ``False``: the reference's
+        plain softmax)
     """
 
     # (the buffers' annotations are WeightStatistics' and Resampling's)
@@ -125,6 +135,7 @@ class ParticleHead(Resampling):
         deterministic_action: str = "top",
         squashed: bool = False,
         logits_bound: float | None = None,
+        ordinal: bool = False,
     ) -> None:
         super().__init__()
         m, n = loc.shape
@@ -147,6 +158,7 @@ class ParticleHead(Resampling):
         self.deterministic_action = deterministic_action
         self.squashed = squashed
         self.logits_bound = logits_bound
+        self.ordinal = bool(ordinal)
         self.logits_net = nn.Linear(latent_dim, m * n)
         if logits_gain is not None:
             init_logits_layer(self.logits_net, logits_gain)
@@ -205,6 +217,7 @@ class ParticleHead(Resampling):
             f"loc in {span}, std in [{float(std.min()):.3g}, {float(std.max()):.3g}], learn_std={self.learn_std}, "
             f"logits_gain={self.logits_gain}, deterministic_action={self.deterministic_action!r}, "
             + (f"logits_bound={self.logits_bound}, " if self.logits_bound is not None else "")
+            + ("ordinal=True, " if self.ordinal else "")
             + resample
         )
 
@@ -228,7 +241,7 @@ class ParticleHead(Resampling):
         # the layer's own call would add a second module call per acting step; it is always a Linear
         layer = self.logits_net
         logits = F.linear(latent, layer.weight, layer.bias).view(-1, self.action_dim, self.n_particles)
-        return logits if self.logits_bound is None else bound_logits(logits, self.logits_bound)
+        return shape_logits(logits, self.logits_bound, self.ordinal) if self._shaped else logits
 
     def particle_major_logits(self, latent: th.Tensor) -> th.Tensor:
         """The logits of :meth:`forward` in the ``(n, m, B)`` layout of the fused SAC pass.
@@ -243,7 +256,12 @@ class ParticleHead(Resampling):
         weight = self.logits_net.weight.view(m, n, -1).transpose(0, 1).reshape(m * n, -1)
         bias = self.logits_net.bias.view(m, n).t().reshape(m * n, 1)
         logits = th.addmm(bias, weight, latent.t()).view(n, m, -1)
-        return logits if self.logits_bound is None else bound_logits(logits, self.logits_bound)
+        return shape_logits(logits, self.logits_bound, self.ordinal, dim=0) if self._shaped else logits
+
+    @property
+    def _shaped(self) -> bool:
+        """Whether a logits rule (``logits_bound``, ``ordinal``) applies."""
+        return self.logits_bound is not None or self.ordinal
 
     @property
     def std(self) -> th.Tensor:

@@ -36,7 +36,8 @@ from stable_baselines3.common.vec_env import VecNormalize
 from torch import nn
 
 from sb3_pfpn.common.mixture import ParticleMixture
-from sb3_pfpn.common.particle_head import DETERMINISTIC_ACTIONS, ParticleHead, bound_logits
+from sb3_pfpn.common.particle_head import DETERMINISTIC_ACTIONS, ParticleHead
+from sb3_pfpn.common.particle_layout import shape_logits
 
 __all__ = ["DeterministicActor", "ObsNormalizer", "ParticleArgmax", "ParticleDeterministic", "deterministic_actor"]
 
@@ -89,7 +90,7 @@ class ParticleDeterministic(nn.Module):
                 f"cannot export deterministic_action={rule!r}: the exporter knows {DETERMINISTIC_ACTIONS}"
             )
         self.action_dim, self.n_particles, self.squash, self.rule = head.action_dim, head.n_particles, squash, rule
-        self.logits_bound = head.logits_bound
+        self.logits_bound, self.ordinal = head.logits_bound, head.ordinal
         self.logits_net = copy.deepcopy(head.logits_net)
         self.register_buffer("loc", head.loc.detach().clone())
         self.register_buffer("log_std", head.log_std.detach().clone())
@@ -97,8 +98,8 @@ class ParticleDeterministic(nn.Module):
     def forward(self, latent: th.Tensor) -> th.Tensor:
         """Actor latent ``(B, latent_dim)`` -> actions ``(B, m)`` (in ``[-1, 1]`` when squashed)."""
         logits = self.logits_net(latent).view(-1, self.action_dim, self.n_particles)  # (B, m, n)
-        if self.logits_bound is not None:  # the head's temperature floor, the same function
-            logits = bound_logits(logits, self.logits_bound)
+        if self.logits_bound is not None or self.ordinal:  # the head's logits rules, the same function
+            logits = shape_logits(logits, self.logits_bound, self.ordinal)
         mixture = ParticleMixture(logits, self.loc, self.log_std.exp(), squash=self.squash, log_scale=self.log_std)
         return mixture.deterministic(self.rule)
 
