@@ -60,3 +60,17 @@ def test_the_command_line_reads_a_gzip_results_file_into_a_new_out_dir(records: 
     assert "| gaussian |" in table and "| pfpn10 |" in table
     assert sorted(p.name for p in out.iterdir()) == ["tiny.md", "tiny_diagnostics_Pendulum-v1.png"]  # no curves PNG
     assert (out / "tiny_diagnostics_Pendulum-v1.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_late_table_reads_each_runs_last_evaluations(records: list[dict]) -> None:
+    from sb3_pfpn.experiments.pfpn_claims.ablation_report import late_table
+
+    table = late_table(records, last=2048)
+    row = next(line for line in table.splitlines() if "| pfpn10 |" in line).split(" | ")
+    curve = records[1]["curve"]
+    end = curve[-1]["timesteps"]
+    y = np.array([p["mean_return"] for p in curve if p["timesteps"] >= end - 2048])
+    assert len(y) == 2  # the last two evaluations (every 2048 steps)
+    assert row[3:] == [str(len(y)), f"{y.mean():.0f}", f"{y.std():.0f}", f"{y.min():.0f} |"]
+    with pytest.raises(ValueError, match="must be > 0"):
+        late_table(records, last=0)

@@ -10,7 +10,10 @@ also keep every update's training statistics (``train_stats``, see
   seeds of the updates in a window: approx_kl, clip fraction, explained variance, the policy's
   spread (the Gaussian's std; PFPN's median particle std and its weight entropy per action
   dimension, ``log n`` for uniform weights, and its mixture std at the visited states);
-- :func:`plot_diagnostics`: those quantities against steps, one figure per env.
+- :func:`plot_diagnostics`: those quantities against steps, one figure per env;
+- :func:`late_table` (``--late STEPS``): how steady each run's deterministic evaluation return is
+  over its last ``STEPS`` steps (mean, standard deviation and lowest point, per seed), which a
+  final-return comparison alone cannot show.
 
 Command line (``main``; ``scripts/ablation_report.py`` runs it too): writes ``<stem>.md`` (the
 runner's rliable table and curves, with both extra tables) and the PNGs next to the results.
@@ -33,7 +36,7 @@ from sb3_pfpn.benchmark.records import command_line, results_stem
 from sb3_pfpn.benchmark.report import _fmt, _iqm_ci, display_label, plot_curves, save_figure, write_report
 from sb3_pfpn.benchmark.run import load_records
 
-__all__ = ["diagnostics_table", "main", "plot_diagnostics", "returns_table"]
+__all__ = ["diagnostics_table", "late_table", "main", "plot_diagnostics", "returns_table"]
 
 #: train_stats fields of the diagnostics, with their column titles.
 DIAGNOSTICS: tuple[tuple[str, str], ...] = (
@@ -77,6 +80,33 @@ def returns_table(records: list[dict[str, Any]]) -> str:
         ]
         resampled = ", ".join(str(r["particles"]["resampled_total"]) for r in rs) if "particles" in rs[0] else "n/a"
         lines.append(f"| {env_id} | {label} | {len(rs)} | {' | '.join(cols)} | {resampled} |")
+    return "\n".join(lines) + "\n"
+
+
+def late_table(records: list[dict[str, Any]], last: int) -> str:
+    """Markdown: the deterministic evaluation return over each run's last ``last`` steps, per (env, policy).
+
+    Per seed (in seed order, ``/``-separated) the mean, the standard deviation and the lowest of
+    the evaluations at ``t >= T - last``, ``T`` the run's last evaluation step.
+
+    :param records: runner records (their ``curve``)
+    :param last: env steps of the window, > 0
+    :return: the table
+    """
+    if last <= 0:
+        raise ValueError(f"the late window must be > 0 env steps, got {last}")
+    lines = [
+        "| env | policy | seeds | evaluations per run | mean | std | lowest |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for (env_id, label), rs in _groups(records).items():
+        cols: list[list[str]] = [[], [], [], []]
+        for r in rs:
+            end = r["curve"][-1]["timesteps"]
+            y = np.array([p["mean_return"] for p in r["curve"] if p["timesteps"] >= end - last], dtype=float)
+            for col, value in zip(cols, (len(y), y.mean(), y.std(), y.min()), strict=True):
+                col.append(str(value) if isinstance(value, int) else f"{value:.0f}")
+        lines.append(f"| {env_id} | {label} | {len(rs)} | " + " | ".join(" / ".join(c) for c in cols) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -210,6 +240,12 @@ def main(argv: list[str] | None = None) -> None:
         action="store_true",
         help="skip the learning-curve PNGs (the diagnostics figure has the evaluation return too)",
     )
+    parser.add_argument(
+        "--late",
+        type=int,
+        default=None,
+        help="add a table of each run's deterministic evaluation return over its last LATE env steps",
+    )
     args = parser.parse_args(argv)
     results = Path(args.results)
     out = Path(args.out_dir) if args.out_dir else results.parent
@@ -236,6 +272,16 @@ def main(argv: list[str] | None = None) -> None:
         "",
         diagnostics_table(records, at=tuple(args.at), window=args.window),
     ]
+    if args.late is not None:
+        extra += [
+            "",
+            "## How steady the end of each run is",
+            "",
+            f"The deterministic evaluation return over each run's last {args.late // 1000}k steps: per seed "
+            "(in seed order), the mean, the standard deviation and the lowest of those evaluations.",
+            "",
+            late_table(records, args.late),
+        ]
     with table.open("a", encoding="utf-8") as f:
         f.write("\n".join(extra))
     print(table.read_text(encoding="utf-8"))
