@@ -16,7 +16,7 @@ from sb3_pfpn.experiments.pfpn_claims.ablation_report import diagnostics_table, 
 def records() -> list[dict]:
     jobs = [
         Job("ppo", f, "Pendulum-v1", 0, 6144, eval_freq=2048, eval_episodes=1, eval_stochastic=True)
-        for f in ("gaussian", "pfpn")
+        for f in ("gaussian", "pfpn", "discrete")
     ]
     return [run_job(j) for j in jobs]
 
@@ -43,6 +43,10 @@ def test_diagnostics_table_and_plot(records: list[dict], tmp_path: Path) -> None
     assert gaussian[3] != "-" and pfpn[3] == "-"  # the Gaussian logs its std, PFPN its particles'
     assert gaussian[4] == "-" and float(pfpn[4]) > 0  # PFPN's mixture std at the visited states
     assert gaussian[6].strip(" |") == "-" and 0 < float(pfpn[6].strip(" |")) <= np.log(10) + 1e-6
+    # DISCRETE's bins' entropy per dimension: SB3's logged -entropy_loss over one action dimension
+    discrete = rows["discrete11"]
+    entropy = np.mean([-s["entropy_loss"] for s in records[2]["train_stats"] if s["timesteps"] <= 4096])
+    assert discrete[6].strip(" |") == f"{entropy:.3g}" and 0 < entropy <= np.log(11) + 1e-6
     (png,) = plot_diagnostics(records, tmp_path)
     assert png.name == "diagnostics_Pendulum-v1.png" and png.read_bytes()[:4] == b"\x89PNG"
 

@@ -52,6 +52,10 @@ DIAGNOSTICS: tuple[tuple[str, str], ...] = (
 )
 
 
+#: Families whose policy is a categorical over fixed bins (their ``entropy_loss`` is the bins' entropy).
+CATEGORICAL_FAMILIES = frozenset({"discrete", "multicategorical"})
+
+
 def _groups(records: list[dict[str, Any]]) -> dict[tuple[str, str], list[dict[str, Any]]]:
     latest = {r["key"]: r for r in records}
     groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
@@ -126,11 +130,20 @@ def _action_dim(env_id: str) -> int:
 
 
 def _series(record: dict[str, Any], field: str) -> tuple[np.ndarray, np.ndarray]:
-    """``(timesteps, values)`` of one train_stats field (weight entropy divided by the action dimension)."""
+    """``(timesteps, values)`` of one train_stats field.
+
+    ``weight_entropy_per_dim`` is PFPN's weight entropy divided by the action dimension, and for
+    the categorical baselines (DISCRETE, SB3's MultiCategorical) their bins' entropy per dimension,
+    ``-entropy_loss / m`` (SB3 logs the mean of the exact summed categorical entropy), so the two
+    kinds of categorical weights can be compared (uniform: ``log n_particles``, ``log n_bins``).
+    """
     stats = record["train_stats"]
     if field == "weight_entropy_per_dim":
         m = _action_dim(record["job"]["env_id"])
-        points = [(s["timesteps"], s["weight_entropy"] / m) for s in stats if "weight_entropy" in s]
+        if record["job"]["family"] in CATEGORICAL_FAMILIES:
+            points = [(s["timesteps"], -s["entropy_loss"] / m) for s in stats if "entropy_loss" in s]
+        else:
+            points = [(s["timesteps"], s["weight_entropy"] / m) for s in stats if "weight_entropy" in s]
     else:
         points = [(s["timesteps"], s[field]) for s in stats if field in s]
     if not points:
@@ -268,7 +281,8 @@ def main(argv: list[str] | None = None) -> None:
         "## What PPO saw",
         "",
         f"Median over seeds of each quantity averaged over the updates of the {args.window // 1000}k steps up to "
-        "each budget (SB3's `train/*` values; weight entropy per action dimension is log(n) for uniform weights).",
+        "each budget (SB3's `train/*` values; weight entropy per action dimension, of PFPN's weights or of DISCRETE's "
+        "bins, is log(n) for uniform weights).",
         "",
         diagnostics_table(records, at=tuple(args.at), window=args.window),
     ]
