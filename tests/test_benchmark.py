@@ -344,8 +344,8 @@ def test_display_label_writes_each_run_against_todays_logits_gain_default(monkey
     import sb3_pfpn.common.options as options
     from sb3_pfpn.benchmark.report import display_label
 
-    def record(algo: str, family: str, policy_kwargs: dict, legacy: bool = False) -> dict:
-        job = Job(algo, family, "Pendulum-v1", 0, 1000, policy_kwargs=policy_kwargs)
+    def record(algo: str, family: str, policy_kwargs: dict, legacy: bool = False, hyperparams: dict | None = None) -> dict:
+        job = Job(algo, family, "Pendulum-v1", 0, 1000, policy_kwargs=policy_kwargs, hyperparams=hyperparams or {})
         settings = job.settings()
         if legacy:
             settings["policy_kwargs"].pop("logits_gain", None)
@@ -368,4 +368,11 @@ def test_display_label_writes_each_run_against_todays_logits_gain_default(monkey
         "pfpn10[resample=False]",
         "pfpn10[logits_gain=1.0]",  # off-policy actors keep their own default
         "gaussian",
+    ]
+    # a grid variant's hyperparameters name its runs, so variants never pool with the default's
+    bonus = record("ppo", "pfpn", {"entropy_bonus": "mixture"}, hyperparams={"ent_coef": 0.003})
+    weights_bonus = record("ppo", "pfpn", {}, hyperparams={"ent_coef": 0.01})
+    assert [display_label(r) for r in (bonus, weights_bonus)] == [
+        "pfpn10[ent_coef=0.003,entropy_bonus=mixture]",
+        "pfpn10[ent_coef=0.01]",
     ]

@@ -41,7 +41,8 @@ _ON_POLICY = frozenset({"ppo", "a2c"})
 def display_label(record: dict[str, Any]) -> str:
     """A record's policy label, written against the package's current PFPN defaults.
 
-    The label in a record is its job's (the family and the policy kwargs the job named). An
+    The label in a record is its job's (the family, the policy kwargs and hyperparameters the job
+    named). An
     on-policy PFPN run whose effective logits-layer gain differs from today's default
     (:data:`~sb3_pfpn.common.options.ON_POLICY_LOGITS_GAIN`) shows it (``pfpn10[logits_gain=0.01]``),
     and one that named today's default explicitly shows none, so every table and plot groups
@@ -57,7 +58,8 @@ def display_label(record: dict[str, Any]) -> str:
     if job.get("family") != "pfpn" or job.get("algo") not in _ON_POLICY or "settings" not in record:
         return str(record["label"])
     gain = record["settings"]["policy_kwargs"].get("logits_gain", LEGACY_ON_POLICY_LOGITS_GAIN)
-    knobs = {k: v for k, v in job.get("policy_kwargs", {}).items() if k != "logits_gain"}
+    # the job's own hyperparameters (grid variants such as ent_coef) name the run as in Job.label
+    knobs = {k: v for k, v in {**job.get("policy_kwargs", {}), **job.get("hyperparams", {})}.items() if k != "logits_gain"}
     if gain is not None and gain != ON_POLICY_LOGITS_GAIN:
         knobs["logits_gain"] = gain
     label = f"pfpn{job['n_particles']}"
