@@ -72,6 +72,9 @@ def test_the_logits_bound_caps_the_top_weight(bound: float, tmp_path: Path) -> N
     # the exported actor bounds its logits as the head does
     expected, _ = model.predict(obs.numpy(), deterministic=True)
     np.testing.assert_array_equal(deterministic_actor(model)(obs).numpy(), expected)
+    # PPO trains through the bound (its backward needs tanh's output untouched)
+    model.learn(128)
+    assert np.isfinite(model.logger.name_to_value["train/loss"])
     # saved and loaded with the option
     model.save(tmp_path / "m")
     assert PPO.load(tmp_path / "m").policy.action_net.logits_bound == bound
@@ -108,6 +111,9 @@ def test_ordinal_logits_are_tang_and_agrawals_formula_and_a_softmax_over_cumulat
 
 
 def test_ordinal_pfpn_acts_trains_exports_and_saves_with_its_rule(tmp_path: Path) -> None:
+    bounded = _ppo(ordinal=True, resample=False, logits_bound=2.0)  # both logits rules train together
+    bounded.learn(128)
+    assert np.isfinite(bounded.logger.name_to_value["train/loss"])
     model = _ppo(ordinal=True, resample=False, logits_gain=1.0)
     head = model.policy.action_net
     obs = th.as_tensor(np.stack([model.observation_space.sample() for _ in range(16)]))

@@ -53,7 +53,7 @@ def bound_logits(logits: th.Tensor, bound: float) -> th.Tensor:
     :param bound: ``b > 0``
     :return: logits in ``(-b, b)``, same shape
     """
-    return th.tanh(logits / bound).mul_(bound)
+    return th.tanh(logits / bound) * bound  # not in place: tanh's backward reads its output
 
 
 def ordinal_logits(logits: th.Tensor, dim: int = -1) -> th.Tensor:
