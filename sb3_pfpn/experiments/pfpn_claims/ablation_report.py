@@ -195,7 +195,9 @@ def plot_diagnostics(records: list[dict[str, Any]], out_dir: str | Path, prefix:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
+    steps_format = FuncFormatter(lambda x, _: f"{x / 1e6:g}M" if abs(x) >= 1e6 else f"{x / 1e3:g}k")
     by_env: dict[str, dict[str, list[dict[str, Any]]]] = defaultdict(dict)
     for (env_id, label), rs in _groups(records).items():
         by_env[env_id][label] = rs
@@ -217,6 +219,7 @@ def plot_diagnostics(records: list[dict[str, Any]], out_dir: str | Path, prefix:
                 ax.plot(steps, median, label=f"{label} ({len(series)})", lw=1.2, color=colour[label])
             ax.set_title(title)
             ax.set_xlabel("environment steps")
+            ax.xaxis.set_major_formatter(steps_format)
             ax.grid(alpha=0.3)
             if field == "approx_kl":
                 ax.set_yscale("log")
@@ -231,6 +234,7 @@ def plot_diagnostics(records: list[dict[str, Any]], out_dir: str | Path, prefix:
                 ax.fill_between(steps, returns.min(axis=0), returns.max(axis=0), color=colour[label], alpha=0.15, lw=0)
         ax.set_title("evaluation return (deterministic)")
         ax.set_xlabel("environment steps")
+        ax.xaxis.set_major_formatter(steps_format)
         ax.grid(alpha=0.3)
         axes.flat[0].legend(fontsize=7)
         fig.suptitle(f"PPO on {env_id}: per-update statistics and evaluation return, median over seeds")
