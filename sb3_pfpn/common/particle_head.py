@@ -241,7 +241,9 @@ class ParticleHead(Resampling):
         # the layer's own call would add a second module call per acting step; it is always a Linear
         layer = self.logits_net
         logits = F.linear(latent, layer.weight, layer.bias).view(-1, self.action_dim, self.n_particles)
-        return shape_logits(logits, self.logits_bound, self.ordinal) if self._shaped else logits
+        if self.logits_bound is None and not self.ordinal:  # the reference's logits: no call on the acting path
+            return logits
+        return shape_logits(logits, self.logits_bound, self.ordinal)
 
     def particle_major_logits(self, latent: th.Tensor) -> th.Tensor:
         """The logits of :meth:`forward` in the ``(n, m, B)`` layout of the fused SAC pass.
@@ -256,12 +258,9 @@ class ParticleHead(Resampling):
         weight = self.logits_net.weight.view(m, n, -1).transpose(0, 1).reshape(m * n, -1)
         bias = self.logits_net.bias.view(m, n).t().reshape(m * n, 1)
         logits = th.addmm(bias, weight, latent.t()).view(n, m, -1)
-        return shape_logits(logits, self.logits_bound, self.ordinal, dim=0) if self._shaped else logits
-
-    @property
-    def _shaped(self) -> bool:
-        """Whether a logits rule (``logits_bound``, ``ordinal``) applies."""
-        return self.logits_bound is not None or self.ordinal
+        if self.logits_bound is None and not self.ordinal:
+            return logits
+        return shape_logits(logits, self.logits_bound, self.ordinal, dim=0)
 
     @property
     def std(self) -> th.Tensor:
