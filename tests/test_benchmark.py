@@ -35,7 +35,7 @@ def test_tiny_grid_runs_skips_and_draws(tmp_path: Path, name: str) -> None:
         assert [p["timesteps"] for p in r["curve"]] == [0, 1024, 2048]  # one 2048-step PPO rollout
         assert r["settings"]["hyperparams"]["n_steps"] * r["settings"]["n_envs"] == 2048  # the grid's PPO rollout
         assert r["final_return"] == r["curve"][-1]["mean_return"] < 0  # Pendulum returns are negative
-    png = tmp_path / "tiny_ppo_Pendulum-v1.png"
+    png = tmp_path / "tiny_ppo.png"  # one figure per algorithm
     assert png.read_bytes()[:8] == PNG_MAGIC
     table = (tmp_path / "tiny.md").read_text(encoding="utf-8")
     assert "| ppo | Pendulum-v1 | gaussian | 1 |" in table and "| ppo | Pendulum-v1 | pfpn10 | 1 |" in table
@@ -376,3 +376,33 @@ def test_display_label_writes_each_run_against_todays_logits_gain_default(monkey
         "pfpn10[ent_coef=0.003,entropy_bonus=mixture]",
         "pfpn10[ent_coef=0.01]",
     ]
+
+
+def _png_size(path: Path) -> tuple[int, int]:
+    """(width, height) in pixels from a PNG's IHDR chunk."""
+    data = path.read_bytes()
+    assert data[:8] == PNG_MAGIC
+    return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+
+
+def test_plot_curves_draws_one_figure_per_algorithm_with_a_panel_per_env(tmp_path: Path) -> None:
+    """Two envs of one algorithm share a figure (twice as wide as one env's); another algorithm gets its own."""
+    from sb3_pfpn.benchmark.report import format_steps, plot_curves
+
+    def record(algo: str, family: str, env_id: str, seed: int) -> dict:
+        job = Job(algo, family, env_id, seed, 2000)
+        curve = [{"timesteps": t, "mean_return": float(seed + t / 1000)} for t in (0, 1000, 2000)]
+        return {"key": job.key, "job": job.to_dict(), "settings": job.settings(), "label": job.label, "curve": curve}
+
+    records = [
+        record(algo, family, env_id, seed)
+        for algo, env_ids in (("ppo", ("Pendulum-v1", "MountainCarContinuous-v0")), ("sac", ("Pendulum-v1",)))
+        for env_id in env_ids
+        for family in ("gaussian", "pfpn")
+        for seed in (0, 1)
+    ]
+    written = plot_curves(records, tmp_path, prefix="grid")
+    assert [p.name for p in written] == ["grid_ppo.png", "grid_sac.png"]
+    (two_w, _), (one_w, _) = _png_size(written[0]), _png_size(written[1])
+    assert two_w == 2 * one_w
+    assert [format_steps(x) for x in (0, 50_000, 300_000, 1_500_000, 3e6)] == ["0", "50k", "300k", "1.5M", "3M"]

@@ -200,52 +200,84 @@ def write_report(records: list[dict[str, Any]], path: str | Path, title: str, co
 
 
 def plot_curves(records: list[dict[str, Any]], out_dir: str | Path, prefix: str = "curves") -> list[Path]:
-    """One PNG per (algo, env): IQM across seeds of the eval return vs steps, 95% CI shaded, one line per policy.
+    """One PNG per algorithm, one panel per env: the IQM across seeds of the eval return vs steps,
+    95% CI shaded, one line per policy (a policy keeps its colour in every panel).
 
     :param records: results-file records
     :param out_dir: folder for the PNGs
-    :param prefix: file-name prefix (``<prefix>_<algo>_<env>.png``)
+    :param prefix: file-name prefix (``<prefix>_<algo>.png``)
     :return: the written files
     """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
     latest = {r["key"]: r for r in records}
-    groups: dict[tuple[str, str], dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
+    groups: dict[str, dict[str, dict[str, list[dict[str, Any]]]]] = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
     for r in latest.values():
-        groups[(r["job"]["algo"], r["job"]["env_id"])][display_label(r)].append(r)
+        groups[r["job"]["algo"]][r["job"]["env_id"]][display_label(r)].append(r)
     written = []
-    for (algo, env_id), by_label in sorted(groups.items()):
-        fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
-        for label, rs in sorted(by_label.items()):
-            grid = np.array([p["timesteps"] for p in max(rs, key=lambda r: len(r["curve"]))["curve"]], dtype=float)
-            ys = np.array(
-                [np.interp(grid, [p["timesteps"] for p in r["curve"]], [p["mean_return"] for p in r["curve"]]) for r in rs]
-            )
-            stats = np.array([_iqm_ci(ys[:, [i]]) for i in range(len(grid))])
-            (line,) = ax.plot(grid, stats[:, 0], label=f"{label} ({len(rs)} seeds)")
-            ax.fill_between(grid, stats[:, 1], stats[:, 2], color=line.get_color(), alpha=0.2)
-        ax.set_xlabel("environment steps")
-        ax.set_ylabel("deterministic eval return")
-        ax.set_title(f"{algo.upper()} on {env_id}: IQM across seeds, 95% CI shaded")
-        ax.grid(alpha=0.3)
-        ax.legend()
-        written.append(save_figure(fig, Path(out_dir) / f"{prefix}_{algo}_{env_id}.png"))
+    for algo, by_env in sorted(groups.items()):
+        labels = sorted({label for by_label in by_env.values() for label in by_label})
+        cmap = plt.get_cmap("tab10" if len(labels) <= 10 else "tab20")
+        colour = {label: cmap(i % cmap.N) for i, label in enumerate(labels)}
+        cols = min(len(by_env), 3)
+        rows = -(-len(by_env) // cols)
+        legend_cols = min(len(labels), cols)
+        legend_rows = -(-len(labels) // legend_cols)
+        height = 4.5 * rows + 0.22 * legend_rows + 0.1
+        fig, axes = plt.subplots(rows, cols, figsize=(7 * cols, height), dpi=120, squeeze=False)
+        for ax, (env_id, by_label) in zip(axes.flat, sorted(by_env.items()), strict=False):
+            for label, rs in sorted(by_label.items()):
+                longest = max(rs, key=lambda r: len(r["curve"]))["curve"]
+                grid = np.array([p["timesteps"] for p in longest], dtype=float)
+                ys = np.array(
+                    [np.interp(grid, [p["timesteps"] for p in r["curve"]], [p["mean_return"] for p in r["curve"]]) for r in rs]
+                )
+                stats = np.array([_iqm_ci(ys[:, [i]]) for i in range(len(grid))])
+                ax.plot(grid, stats[:, 0], color=colour[label])
+                ax.fill_between(grid, stats[:, 1], stats[:, 2], color=colour[label], alpha=0.2)
+            ax.set_xlabel("environment steps")
+            ax.xaxis.set_major_formatter(FuncFormatter(format_steps))
+            ax.set_ylabel("deterministic eval return")
+            ax.set_title(env_id)
+            ax.grid(alpha=0.3)
+        for ax in axes.flat[len(by_env) :]:
+            ax.set_visible(False)
+        handles = [plt.Line2D([], [], color=colour[label]) for label in labels]
+        names = []
+        for label in labels:
+            seeds = sorted({len(by_label[label]) for by_label in by_env.values() if label in by_label})
+            count = f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else str(seeds[0])
+            names.append(f"{label} ({count} seed{'' if count == '1' else 's'})")
+        fig.legend(handles, names, loc="lower center", ncol=legend_cols, fontsize=8, frameon=False)
+        fig.suptitle(f"{algo.upper()}: IQM across seeds of the deterministic evaluation return, 95% CI shaded")
+        rect = (0.0, (0.22 * legend_rows + 0.1) / height, 1.0, 1.0)
+        written.append(save_figure(fig, Path(out_dir) / f"{prefix}_{algo}.png", rect=rect))
     return written
 
 
-def save_figure(fig: Any, target: Path) -> Path:
+def format_steps(x: float, _pos: object = None) -> str:
+    """An axis tick of environment steps: ``300k``, ``1.5M`` (a matplotlib ``FuncFormatter`` function)."""
+    if x == 0:
+        return "0"
+    return f"{x / 1e6:g}M" if abs(x) >= 1e6 else f"{x / 1e3:g}k"
+
+
+def save_figure(fig: Any, target: Path, rect: tuple[float, float, float, float] | None = None) -> Path:
     """Lay out, write (creating the folder) and close a matplotlib figure.
 
     :param fig: the figure
     :param target: the PNG path
+    :param rect: ``(left, bottom, right, top)`` in figure fractions that the axes are laid out in
+        (room for a figure legend); the whole figure by default
     :return: ``target``
     """
     import matplotlib.pyplot as plt
 
-    fig.tight_layout()
+    fig.tight_layout(rect=rect)
     target.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(target)
     plt.close(fig)

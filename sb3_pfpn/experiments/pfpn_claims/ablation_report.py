@@ -33,7 +33,15 @@ from typing import Any
 import numpy as np
 
 from sb3_pfpn.benchmark.records import command_line, results_stem
-from sb3_pfpn.benchmark.report import _fmt, _iqm_ci, display_label, plot_curves, save_figure, write_report
+from sb3_pfpn.benchmark.report import (
+    _fmt,
+    _iqm_ci,
+    display_label,
+    format_steps,
+    plot_curves,
+    save_figure,
+    write_report,
+)
 from sb3_pfpn.benchmark.run import load_records
 
 __all__ = ["diagnostics_table", "late_table", "main", "plot_diagnostics", "returns_table"]
@@ -197,7 +205,7 @@ def plot_diagnostics(records: list[dict[str, Any]], out_dir: str | Path, prefix:
     import matplotlib.pyplot as plt
     from matplotlib.ticker import FuncFormatter
 
-    steps_format = FuncFormatter(lambda x, _: f"{x / 1e6:g}M" if abs(x) >= 1e6 else f"{x / 1e3:g}k")
+    steps_format = FuncFormatter(format_steps)
     by_env: dict[str, dict[str, list[dict[str, Any]]]] = defaultdict(dict)
     for (env_id, label), rs in _groups(records).items():
         by_env[env_id][label] = rs
