@@ -39,11 +39,14 @@ def test_tiny_grid_runs_skips_and_draws(tmp_path: Path, name: str) -> None:
     assert png.read_bytes()[:8] == PNG_MAGIC
     table = (tmp_path / "tiny.md").read_text(encoding="utf-8")
     assert "| ppo | Pendulum-v1 | gaussian | 1 |" in table and "| ppo | Pendulum-v1 | pfpn10 | 1 |" in table
-    # rerun: both jobs are skipped, nothing is appended
-    again = _cli("run", *grid, "--workers", "2", cwd=tmp_path)
+    # rerun: both jobs are skipped, nothing is appended; --no-report leaves the table and PNG alone
+    png.unlink()
+    (tmp_path / "tiny.md").write_text("written by another report\n", encoding="utf-8")
+    again = _cli("run", *grid, "--workers", "2", "--no-report", cwd=tmp_path)
     assert again.returncode == 0, again.stderr
     assert "0 jobs to run, 2 already in" in again.stdout
     assert len(load_records(results)) == 2
+    assert not png.exists() and (tmp_path / "tiny.md").read_text(encoding="utf-8") == "written by another report\n"
     # the jobs listing of a larger grid (seeds 0 and 1) prints only the missing jobs, as command lines
     listing = _cli("jobs", *grid[:6], "0", "1", *grid[7:], cwd=tmp_path)
     lines = listing.stdout.strip().splitlines()

@@ -9,7 +9,8 @@
 #   (d) Tang & Agrawal's ordinal parameterisation (ordinal: true) of PFPN's weights (with
 #       resample: false, which it requires) and of DISCRETE's bins (their own PPO policy).
 # 2 envs x 3 seeds x 12 configurations = 72 runs, about 12 core-hours on the 2-core machine:
-#   python -m sb3_pfpn.benchmark run --grid exploration --checkpoint-dir benchmarks/checkpoints/exploration --workers 2
+#   python -m sb3_pfpn.benchmark run --grid exploration --checkpoint-dir benchmarks/checkpoints/exploration --workers 2 --no-report
+# (the report is python -m sb3_pfpn.experiments.pfpn_claims ablation_report; benchmarks/results/ablations/README.md)
 name: exploration
 algos: [ppo]
 policies: [gaussian, discrete, pfpn]

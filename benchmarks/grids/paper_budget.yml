@@ -5,7 +5,8 @@
 # Evaluated every 100k steps: 5 deterministic episodes on a separate env, then 5 stochastic ones.
 # Roughly 1.5 h per run on one core of the 2-core machine; resumable from a checkpoint every 100k:
 #   python -m sb3_pfpn.benchmark run --grid benchmarks/grids/paper_budget.yml --envs HalfCheetahBulletEnv-v0 \
-#       --checkpoint-dir benchmarks/checkpoints/paper_budget --workers 2
+#       --checkpoint-dir benchmarks/checkpoints/paper_budget --workers 2 --no-report
+# (the report is python -m sb3_pfpn.experiments.pfpn_claims ablation_report; benchmarks/results/paper_budget/README.md)
 # (HalfCheetah first; AntBulletEnv-v0 the same way once its six runs are in.)
 name: paper_budget
 algos: [ppo]

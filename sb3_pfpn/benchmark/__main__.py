@@ -216,6 +216,12 @@ def main(argv: list[str] | None = None) -> None:
     run.add_argument("--runtime-env", default=None, help='Ray runtime_env as JSON, e.g. \'{"pip": ["sb3-pfpn[bench]"]}\'')
     run.add_argument("--no-progress", action="store_true", help="no progress bar (one line per job is still printed)")
     run.add_argument("--out-dir", default=None, help="folder for the table and PNGs (default: next to --results)")
+    run.add_argument(
+        "--no-report",
+        action="store_true",
+        help="skip the table and PNGs at the end (for a results file whose report another tool writes, "
+        "e.g. python -m sb3_pfpn.experiments.pfpn_claims ablation_report)",
+    )
     jobs = sub.add_parser("jobs", help="print one command line per job of the grid not yet in the results file")
     _add_grid_options(jobs)
     job = sub.add_parser("job", help="run one job and append its record (skipped if already there)")
@@ -332,7 +338,8 @@ def main(argv: list[str] | None = None) -> None:
             runtime_env=runtime_env,
             progress=False if args.no_progress else None,
         )
-        _report(args.results, args.out_dir, command)
+        if not args.no_report:
+            _report(args.results, args.out_dir, command)
         if failed:
             from sb3_pfpn.benchmark.engines import failures_path
 
