@@ -221,8 +221,7 @@ def plot_curves(records: list[dict[str, Any]], out_dir: str | Path, prefix: str 
     written = []
     for algo, by_env in sorted(groups.items()):
         labels = sorted({label for by_label in by_env.values() for label in by_label})
-        cmap = plt.get_cmap("tab10" if len(labels) <= 10 else "tab20")
-        colour = {label: cmap(i % cmap.N) for i, label in enumerate(labels)}
+        colour = policy_colours(labels)
         cols = min(len(by_env), 3)
         rows = -(-len(by_env) // cols)
         legend_cols = min(len(labels), cols)
@@ -257,6 +256,15 @@ def plot_curves(records: list[dict[str, Any]], out_dir: str | Path, prefix: str 
         rect = (0.0, (0.22 * legend_rows + 0.1) / height, 1.0, 1.0)
         written.append(save_figure(fig, Path(out_dir) / f"{prefix}_{algo}.png", rect=rect))
     return written
+
+
+def policy_colours(labels: list[str]) -> dict[str, Any]:
+    """A matplotlib colour per policy label (tab10, tab20 past ten labels), so that a policy keeps
+    its colour in every panel of a figure."""
+    import matplotlib.pyplot as plt
+
+    cmap = plt.get_cmap("tab10" if len(labels) <= 10 else "tab20")
+    return {label: cmap(i % cmap.N) for i, label in enumerate(labels)}
 
 
 def format_steps(x: float, _pos: object = None) -> str:

@@ -39,6 +39,7 @@ from sb3_pfpn.benchmark.report import (
     display_label,
     format_steps,
     plot_curves,
+    policy_colours,
     save_figure,
     write_report,
 )
@@ -212,8 +213,7 @@ def plot_diagnostics(records: list[dict[str, Any]], out_dir: str | Path, prefix:
     written = []
     for env_id, by_label in sorted(by_env.items()):
         labels = sorted(by_label)
-        cmap = plt.get_cmap("tab10" if len(labels) <= 10 else "tab20")
-        colour = {label: cmap(i % cmap.N) for i, label in enumerate(labels)}
+        colour = policy_colours(labels)
         fig, axes = plt.subplots(2, 5, figsize=(22, 7), dpi=110)
         for ax, (field, title) in zip(axes.flat, DIAGNOSTICS, strict=False):
             for label in labels:
