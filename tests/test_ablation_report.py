@@ -59,9 +59,12 @@ def test_the_command_line_reads_a_gzip_results_file_into_a_new_out_dir(records: 
     for record in records:
         append_record(results, record)
     out = tmp_path / "report" / "here"  # not there yet
-    main(["--results", str(results), "--out-dir", str(out), "--at", "4096", "--window", "4096", "--no-curves"])
+    argv = ["--results", str(results), "--out-dir", str(out), "--at", "4096", "--window", "4096", "--no-curves"]
+    main([*argv, "--collapse-at", "4096"])
     table = (out / "tiny.md").read_text(encoding="utf-8")
     assert "| gaussian |" in table and "| pfpn10 |" in table
+    # one PFPN run: the collapse section is there, with its run and no correlation
+    assert "## Weight collapse against return" in table and "| Pendulum-v1 | 1 |" in table
     assert sorted(p.name for p in out.iterdir()) == ["tiny.md", "tiny_diagnostics_Pendulum-v1.png"]  # no curves PNG
     assert (out / "tiny_diagnostics_Pendulum-v1.png").read_bytes()[:4] == b"\x89PNG"
 
@@ -78,3 +81,28 @@ def test_late_table_reads_each_runs_last_evaluations(records: list[dict]) -> Non
     assert row[3:] == [str(len(y)), f"{y.mean():.0f}", f"{y.std():.0f}", f"{y.min():.0f} |"]
     with pytest.raises(ValueError, match="must be > 0"):
         late_table(records, last=0)
+
+
+def test_collapse_table_ranks_pfpn_runs_by_weight_entropy_against_return(records: list[dict]) -> None:
+    """Four copies of the real PFPN record with their weight entropy and returns set in known orders."""
+    from sb3_pfpn.experiments.pfpn_claims.ablation_report import collapse_table
+
+    pfpn = records[1]
+    runs = []
+    for i, (scale, final, auc) in enumerate([(0.2, 40.0, 1.0), (0.4, 30.0, 3.0), (0.6, 20.0, 2.0), (0.8, 10.0, 4.0)]):
+        stats = [{**s, "weight_entropy": s["weight_entropy"] * scale} for s in pfpn["train_stats"]]
+        runs.append({**pfpn, "key": f"{pfpn['key']}/{i}", "train_stats": stats, "final_return": final, "auc": auc})
+    entropy = [np.mean([s["weight_entropy"] for s in r["train_stats"] if 2048 < s["timesteps"] <= 4096]) for r in runs]
+    table = collapse_table([records[0], records[2], *runs], at=4096, window=2048)  # Gaussian, DISCRETE left out
+    (row,) = table.splitlines()[2:]
+    cells = row.split(" | ")
+    assert cells[:2] == ["| Pendulum-v1", "4"]
+    assert cells[2] == f"{min(entropy):.2f} to {max(entropy):.2f}"  # one action dimension: per-dim = summed
+    assert cells[3].startswith("-1.00 [")  # entropy up, final return down: rho = -1
+    assert cells[4].startswith("0.80 [")  # AUC ranks 1, 3, 2, 4 against 1, 2, 3, 4
+    # too few runs, or a constant column, gives no correlation rather than NaN
+    assert collapse_table(runs[:2], at=4096, window=2048).splitlines()[2].endswith("| - | - |")
+    same = [{**r, "final_return": 5.0} for r in runs]
+    assert collapse_table(same, at=4096, window=2048).splitlines()[2].split(" | ")[3] == "-"
+    with pytest.raises(ValueError, match="must be > 0"):
+        collapse_table(runs, at=0)

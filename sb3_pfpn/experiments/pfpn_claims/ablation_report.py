@@ -13,7 +13,11 @@ also keep every update's training statistics (``train_stats``, see
 - :func:`plot_diagnostics`: those quantities against steps, one figure per env;
 - :func:`late_table` (``--late STEPS``): how steady each run's deterministic evaluation return is
   over its last ``STEPS`` steps (mean, standard deviation and lowest point, per seed), which a
-  final-return comparison alone cannot show.
+  final-return comparison alone cannot show;
+- :func:`collapse_table` (``--collapse-at STEPS``): per env, across every PFPN run of the file
+  (all configurations and seeds), the Spearman rank correlation between how spread the weights
+  still are at ``STEPS`` (weight entropy per dimension) and the run's final return and AUC: does
+  a run that kept its weights spread end higher?
 
 Command line (``main``; ``scripts/ablation_report.py`` runs it too): writes ``<stem>.md`` (the
 runner's rliable table and curves, with both extra tables) and the PNGs next to the results.
@@ -45,7 +49,7 @@ from sb3_pfpn.benchmark.report import (
 )
 from sb3_pfpn.benchmark.run import load_records
 
-__all__ = ["diagnostics_table", "late_table", "main", "plot_diagnostics", "returns_table"]
+__all__ = ["collapse_table", "diagnostics_table", "late_table", "main", "plot_diagnostics", "returns_table"]
 
 #: train_stats fields of the diagnostics, with their column titles.
 DIAGNOSTICS: tuple[tuple[str, str], ...] = (
@@ -123,6 +127,59 @@ def late_table(records: list[dict[str, Any]], last: int) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _window_mean(record: dict[str, Any], field: str, t: int, window: int) -> float | None:
+    """Mean of one train_stats field over the updates in ``(t - window, t]``; None if there are none."""
+    steps, values = _series(record, field)
+    mask = (steps > t - window) & (steps <= t)
+    return float(values[mask].mean()) if mask.any() else None
+
+
+def collapse_table(records: list[dict[str, Any]], at: int, window: int = 20_000) -> str:
+    """Markdown: per env, does a PFPN run whose weights stayed spread end higher?
+
+    Across every PFPN run of an env (all configurations and seeds; the Gaussian and the
+    categorical baselines are left out), the Spearman rank correlation (with its two-sided p-value,
+    ``scipy.stats.spearmanr``) between the run's weight entropy per action dimension averaged
+    over the updates in ``(at - window, at]`` and its final deterministic return, and its AUC.
+    A negative rho: runs that kept their weights spread ended lower. ``-`` where fewer than 3 runs
+    have the entropy at ``at`` or a column is constant.
+
+    :param records: runner records with ``train_stats``
+    :param at: env steps at which the weight entropy is read, > 0
+    :param window: env steps of updates averaged, > 0
+    :return: the table
+    """
+    from scipy.stats import spearmanr
+
+    if at <= 0 or window <= 0:
+        raise ValueError(f"--collapse-at and the window must be > 0 env steps, got {at} and {window}")
+    latest = {r["key"]: r for r in records}
+    per_env: dict[str, list[tuple[float, float, float]]] = defaultdict(list)
+    for r in latest.values():
+        if r["job"]["family"] != "pfpn" or "train_stats" not in r:
+            continue
+        entropy = _window_mean(r, "weight_entropy_per_dim", at, window)
+        if entropy is not None:
+            per_env[r["job"]["env_id"]].append((entropy, float(r["final_return"]), float(r["auc"])))
+    lines = [
+        f"| env | PFPN runs | weight entropy / dim at {at // 1000}k (lowest to highest) "
+        "| rho with the final return [p] | rho with the AUC [p] |",
+        "|---|---|---|---|---|",
+    ]
+    for env_id, rows in sorted(per_env.items()):
+        x = np.array(rows)
+        cells = []
+        for col in (1, 2):
+            if len(x) < 3 or np.ptp(x[:, 0]) == 0 or np.ptp(x[:, col]) == 0:
+                cells.append("-")
+                continue
+            rho, p_value = spearmanr(x[:, 0], x[:, col])
+            cells.append(f"{rho:.2f} [{p_value:.2g}]")
+        spread = f"{x[:, 0].min():.2f} to {x[:, 0].max():.2f}"
+        lines.append(f"| {env_id} | {len(x)} | {spread} | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines) + "\n"
+
+
 @functools.cache
 def _action_dim(env_id: str) -> int:
     """Number of action dimensions of an env (the product of its Box shape)."""
@@ -178,12 +235,8 @@ def diagnostics_table(
         for t in at:
             cells = []
             for field, _ in DIAGNOSTICS:
-                per_seed = []
-                for r in rs:
-                    steps, values = _series(r, field)
-                    mask = (steps > t - window) & (steps <= t)
-                    if mask.any():
-                        per_seed.append(float(values[mask].mean()))
+                values = (_window_mean(r, field, t, window) for r in rs)
+                per_seed = [v for v in values if v is not None]
                 cells.append(f"{np.median(per_seed):.3g}" if per_seed else "-")
             lines.append(f"| {env_id} | {label} | {t // 1000}k | {' | '.join(cells)} |")
     return "\n".join(lines) + "\n"
@@ -271,6 +324,13 @@ def main(argv: list[str] | None = None) -> None:
         default=None,
         help="add a table of each run's deterministic evaluation return over its last LATE env steps",
     )
+    parser.add_argument(
+        "--collapse-at",
+        type=int,
+        default=None,
+        help="add the rank correlation, across the PFPN runs of each env, of the weight entropy at COLLAPSE_AT "
+        "env steps with the final return and the AUC",
+    )
     args = parser.parse_args(argv)
     results = Path(args.results)
     out = Path(args.out_dir) if args.out_dir else results.parent
@@ -307,6 +367,18 @@ def main(argv: list[str] | None = None) -> None:
             "(in seed order), the mean, the standard deviation and the lowest of those evaluations.",
             "",
             late_table(records, args.late),
+        ]
+    if args.collapse_at is not None:
+        extra += [
+            "",
+            "## Weight collapse against return",
+            "",
+            f"Across every PFPN run of each env (all configurations and seeds), the Spearman rank correlation "
+            f"between the run's weight entropy per action dimension (averaged over the updates of the "
+            f"{args.window // 1000}k steps up to {args.collapse_at // 1000}k) and its final deterministic return, "
+            "and its AUC, with the two-sided p-value. Negative: the runs whose weights stayed spread ended lower.",
+            "",
+            collapse_table(records, args.collapse_at, window=args.window),
         ]
     with table.open("a", encoding="utf-8") as f:
         f.write("\n".join(extra))
