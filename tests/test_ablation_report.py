@@ -51,7 +51,9 @@ def test_diagnostics_table_and_plot(records: list[dict], tmp_path: Path) -> None
     assert png.name == "diagnostics_Pendulum-v1.png" and png.read_bytes()[:4] == b"\x89PNG"
 
 
-def test_the_command_line_reads_a_gzip_results_file_into_a_new_out_dir(records: list[dict], tmp_path: Path) -> None:
+def test_the_command_line_reads_a_gzip_results_file_into_a_new_out_dir(
+    records: list[dict], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from sb3_pfpn.benchmark.records import append_record
     from sb3_pfpn.experiments.pfpn_claims.ablation_report import main
 
@@ -67,6 +69,14 @@ def test_the_command_line_reads_a_gzip_results_file_into_a_new_out_dir(records: 
     assert "## Weight collapse against return" in table and "| Pendulum-v1 | 1 |" in table
     assert sorted(p.name for p in out.iterdir()) == ["tiny.md", "tiny_diagnostics_Pendulum-v1.png"]  # no curves PNG
     assert (out / "tiny_diagnostics_Pendulum-v1.png").read_bytes()[:4] == b"\x89PNG"
+    # a bad window is refused before anything is rewritten
+    before = (out / "tiny.md").read_bytes()
+    for flag in ("--collapse-at", "--late", "--window"):
+        capsys.readouterr()
+        with pytest.raises(SystemExit):
+            main([*argv, flag, "0"])
+        assert f"{flag} must be > 0 env steps, got 0" in capsys.readouterr().err
+    assert (out / "tiny.md").read_bytes() == before
 
 
 def test_late_table_reads_each_runs_last_evaluations(records: list[dict]) -> None:

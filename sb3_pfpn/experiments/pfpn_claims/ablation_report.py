@@ -20,7 +20,7 @@ also keep every update's training statistics (``train_stats``, see
   a run that kept its weights spread end higher?
 
 Command line (``main``; ``scripts/ablation_report.py`` runs it too): writes ``<stem>.md`` (the
-runner's rliable table and curves, with both extra tables) and the PNGs next to the results.
+runner's rliable table and curves, with the extra tables) and the PNGs next to the results.
 Example (the quick-tier ablation of docs/results.md)::
 
     python -m sb3_pfpn.experiments.pfpn_claims ablation_report --results benchmarks/results/ablations/ablation_quick.jsonl.gz
@@ -304,7 +304,7 @@ def plot_diagnostics(records: list[dict[str, Any]], out_dir: str | Path, prefix:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Parse the flags and write ``<stem>.md`` (with both extra tables) and the PNGs next to the results."""
+    """Parse the flags and write ``<stem>.md`` (with the extra tables) and the PNGs next to the results."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--results", required=True, help="JSONL records of scripts/run_ablation.py --eval-stochastic")
     parser.add_argument("--out-dir", default=None, help="folder for the tables and PNGs (default: next to --results)")
@@ -332,6 +332,9 @@ def main(argv: list[str] | None = None) -> None:
         "env steps with the final return and the AUC",
     )
     args = parser.parse_args(argv)
+    for flag, value in (("--late", args.late), ("--collapse-at", args.collapse_at), ("--window", args.window)):
+        if value is not None and value <= 0:
+            parser.error(f"{flag} must be > 0 env steps, got {value}")
     results = Path(args.results)
     out = Path(args.out_dir) if args.out_dir else results.parent
     records = load_records(results)
